@@ -1,0 +1,208 @@
+//! What a policy file says about the network, decoded with postcard without an allocator.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{MAX_CONTROL_POINTS, MAX_LAYERS};
+
+/// How the phase reaches the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Variant {
+    /// `np`: the phase is ignored.
+    NoPhase,
+    /// `ip`: `p / 2pi` (with `p` wrapped into `[0, 2pi)`) is appended to the observation.
+    InputPhase,
+    /// `ip-sincos`: `(sin p, cos p)` is appended to the observation.
+    InputSinCos,
+    /// `phase`: every layer's weights are a cyclic Catmull-Rom spline over `control_points` sets.
+    Functioned {
+        /// Number of control points `k` (at least 4).
+        control_points: u16,
+    },
+}
+
+impl Variant {
+    /// Weight sets stored per layer: `k` for `phase`, one otherwise.
+    pub fn control_points(&self) -> usize {
+        match *self {
+            Variant::Functioned { control_points } => usize::from(control_points),
+            _ => 1,
+        }
+    }
+
+    /// Inputs the variant appends to the observation.
+    pub fn extra_inputs(&self) -> usize {
+        match self {
+            Variant::InputPhase => 1,
+            Variant::InputSinCos => 2,
+            Variant::NoPhase | Variant::Functioned { .. } => 0,
+        }
+    }
+
+    /// The name used on the command line and in JSON: `np`, `ip`, `ip-sincos`, `phase`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Variant::NoPhase => "np",
+            Variant::InputPhase => "ip",
+            Variant::InputSinCos => "ip-sincos",
+            Variant::Functioned { .. } => "phase",
+        }
+    }
+
+    pub(crate) fn validate(&self) -> crate::Result<()> {
+        if let Variant::Functioned { control_points } = *self
+            && !(4..=MAX_CONTROL_POINTS).contains(&control_points)
+        {
+            return Err(crate::Error::Shape("control points must be in 4..=64"));
+        }
+        Ok(())
+    }
+}
+
+/// A layer's elementwise non-linearity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Activation {
+    /// The identity.
+    Linear,
+    /// `max(x, 0)`.
+    Relu,
+    /// The hyperbolic tangent.
+    Tanh,
+}
+
+impl Activation {
+    /// The name used in JSON: `linear`, `relu`, `tanh`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Activation::Linear => "linear",
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+        }
+    }
+}
+
+/// One dense layer: `outputs x inputs` weights and `outputs` biases per control point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DenseSpec {
+    /// Input width.
+    pub inputs: u32,
+    /// Output width.
+    pub outputs: u32,
+    /// Non-linearity applied to the outputs.
+    pub activation: Activation,
+}
+
+/// What the network's outputs mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Head {
+    /// One value per discrete action; the greedy action is the argmax.
+    QValues,
+    /// A continuous action: the outputs (in `[-1, 1]` after a tanh) are mapped onto the action
+    /// bounds stored in the payload.
+    Actor,
+}
+
+/// Parameters of the height-band phase estimator, for tasks whose phase the device computes
+/// itself from its observation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorSpec {
+    /// Observation entry holding the height.
+    pub height_index: u32,
+    /// Observation entry holding the vertical velocity.
+    pub velocity_index: u32,
+    /// Number of discrete phases `n` (even, at least 2).
+    pub phases: u32,
+    /// At or below this height the phase is 0.
+    pub low: f32,
+    /// At or above this height the phase is pi.
+    pub high: f32,
+}
+
+/// Where a policy came from. Informational: nothing in the runtime depends on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Provenance<'a> {
+    /// Environment name, e.g. `freeway`.
+    pub environment: &'a str,
+    /// Algorithm name, e.g. `dqn`, or `init` for an untrained policy.
+    pub algorithm: &'a str,
+    /// Seed of the run that produced the weights.
+    pub seed: u64,
+    /// Environment steps of training behind the weights.
+    pub training_steps: u64,
+    /// Version of the trainer that wrote the file.
+    pub trainer_version: &'a str,
+}
+
+/// Everything in a policy file except the numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header<'a> {
+    /// How the phase enters the network.
+    pub variant: Variant,
+    /// What the outputs mean.
+    pub head: Head,
+    /// Observation width the caller passes (before any phase input is appended).
+    pub observation_dim: u32,
+    /// Whether the payload holds a per-entry mean and standard deviation for the observation.
+    pub observation_norm: bool,
+    /// The dense layers, input to output.
+    pub layers: heapless::Vec<DenseSpec, MAX_LAYERS>,
+    /// The phase estimator, if the device computes the phase from the observation.
+    pub estimator: Option<EstimatorSpec>,
+    /// Where the weights came from.
+    #[serde(borrow)]
+    pub provenance: Provenance<'a>,
+}
+
+impl Header<'_> {
+    /// Width of the network's input: the observation plus the variant's phase inputs.
+    pub fn network_inputs(&self) -> usize {
+        self.observation_dim as usize + self.variant.extra_inputs()
+    }
+
+    /// Width of the network's output.
+    pub fn network_outputs(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.outputs as usize)
+    }
+
+    /// The widest activation vector the network produces, input included: the capacity a
+    /// runtime buffer needs.
+    pub fn max_width(&self) -> usize {
+        self.layers
+            .iter()
+            .map(|l| l.outputs as usize)
+            .fold(self.network_inputs(), usize::max)
+    }
+
+    /// Checks that the shapes chain and fit the format's limits.
+    pub fn validate(&self) -> crate::Result<()> {
+        use crate::Error::Shape;
+        self.variant.validate()?;
+        if self.observation_dim == 0 {
+            return Err(Shape("observation width is zero"));
+        }
+        let first = self.layers.first().ok_or(Shape("network has no layers"))?;
+        if first.inputs as usize != self.network_inputs() {
+            return Err(Shape("first layer's inputs differ from observation plus phase inputs"));
+        }
+        for pair in self.layers.windows(2) {
+            if pair[0].outputs != pair[1].inputs {
+                return Err(Shape("a layer's inputs differ from the previous layer's outputs"));
+            }
+        }
+        if self.layers.iter().any(|l| l.inputs == 0 || l.outputs == 0) {
+            return Err(Shape("a layer has zero width"));
+        }
+        if let Some(est) = &self.estimator {
+            if est.height_index >= self.observation_dim || est.velocity_index >= self.observation_dim
+            {
+                return Err(Shape("estimator reads an observation entry that does not exist"));
+            }
+            if est.phases < 2 || est.phases % 2 != 0 {
+                return Err(crate::Error::Value("estimator phases must be even and at least 2"));
+            }
+            if !(est.low.is_finite() && est.high.is_finite() && est.low < est.high) {
+                return Err(crate::Error::Value("estimator thresholds must be finite with low < high"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,35 @@
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(feature = "std"), no_std)]
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+mod error;
+mod file;
+mod header;
+mod layout;
+mod view;
+
+pub use error::{Error, Result};
+pub use file::{PolicyFile, encode, encoded_len};
+#[cfg(feature = "std")]
+pub use file::encode_to_vec;
+pub use header::{
+    Activation, DenseSpec, EstimatorSpec, Head, Header, Provenance, Variant,
+};
+pub use layout::{LayerLayout, Layout};
+pub use view::F32s;
+
+/// The four bytes every policy file starts with.
+pub const MAGIC: [u8; 4] = *b"PHRL";
+/// The format version this crate writes and the only one it reads.
+pub const FORMAT_VERSION: u16 = 1;
+/// Bytes before the header: magic, version, flags, header length, payload length.
+pub const PREAMBLE_LEN: usize = 16;
+/// Bytes of the trailing CRC-32.
+pub const CHECKSUM_LEN: usize = 4;
+/// Most dense layers a file may describe (the header is decoded without an allocator).
+pub const MAX_LAYERS: usize = 16;
+/// Most control points a phase-functioned network may have.
+pub const MAX_CONTROL_POINTS: u16 = 64;
+/// Most bytes a header may take (the strings in the provenance are the only unbounded part).
+pub const MAX_HEADER_LEN: u32 = 4096;

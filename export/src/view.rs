@@ -1,0 +1,50 @@
+//! Borrowed little-endian f32 arrays: the weights stay where the bytes are (flash, a mapped
+//! file) and are decoded one value at a time, whatever the alignment.
+
+/// A borrowed array of little-endian f32s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct F32s<'a> {
+    bytes: &'a [u8],
+}
+
+impl<'a> F32s<'a> {
+    /// Views `bytes` as f32s; a trailing partial value is ignored.
+    pub fn new(bytes: &'a [u8]) -> Self {
+        let whole = bytes.len() / 4 * 4;
+        F32s { bytes: &bytes[..whole] }
+    }
+
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        self.bytes.len() / 4
+    }
+
+    /// Whether there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.bytes.is_empty()
+    }
+
+    /// The value at `i`, or `None` past the end.
+    pub fn get(&self, i: usize) -> Option<f32> {
+        let b = self.bytes.get(i * 4..i * 4 + 4)?;
+        Some(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    /// The values `range` (in f32 units), or `None` if it reaches past the end.
+    pub fn slice(&self, range: core::ops::Range<usize>) -> Option<F32s<'a>> {
+        let bytes = self.bytes.get(range.start.checked_mul(4)?..range.end.checked_mul(4)?)?;
+        Some(F32s { bytes })
+    }
+
+    /// The raw little-endian bytes.
+    pub fn as_bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// The values in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = f32> + 'a {
+        self.bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+}

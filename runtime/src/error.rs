@@ -1,0 +1,50 @@
+/// Why the runtime refused to load a policy or to act.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The policy bytes are not a valid policy file.
+    #[error("policy file: {0}")]
+    File(#[from] phaserl_export::Error),
+    /// The phase is NaN or infinite.
+    #[error("phase is not a finite number")]
+    NonFinitePhase,
+    /// An observation entry is NaN or infinite.
+    #[error("observation entry {index} is not a finite number")]
+    NonFiniteObservation {
+        /// The offending entry.
+        index: usize,
+    },
+    /// The observation has the wrong number of entries.
+    #[error("observation has {got} entries, the policy expects {expected}")]
+    ObservationLength {
+        /// Entries the policy expects.
+        expected: usize,
+        /// Entries given.
+        got: usize,
+    },
+    /// The policy needs wider activation buffers than the workspace has.
+    #[error("policy needs activation buffers of {needed} values, the workspace holds {capacity}")]
+    Capacity {
+        /// Width the policy needs.
+        needed: usize,
+        /// Width the workspace has.
+        capacity: usize,
+    },
+    /// The network produced NaN or infinity (its weights overflowed on this input).
+    #[error("network output is not finite")]
+    NonFiniteOutput,
+    /// A phase function needs between 4 and 64 control points.
+    #[error("a phase function needs 4 to 64 control points, not {0}")]
+    ControlPoints(usize),
+    /// The policy is not of the kind asked for (for example a Q policy used as an actor).
+    #[error("policy is a {found} policy, not a {wanted} policy")]
+    WrongHead {
+        /// The head in the file.
+        found: &'static str,
+        /// The head the caller asked for.
+        wanted: &'static str,
+    },
+}
+
+/// This crate's result type.
+pub type Result<T> = core::result::Result<T, Error>;

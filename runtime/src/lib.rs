@@ -1,0 +1,16 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+mod error;
+pub mod layers;
+pub mod mlp;
+pub mod phase;
+pub mod policy;
+
+pub use error::{Error, Result};
+pub use mlp::{Mlp, Workspace};
+pub use phase::{ControlPoints, PhaseFunction};
+pub use phaserl_export as export;
+pub use policy::{Action, Actor, Decision, Policy, QPolicy};

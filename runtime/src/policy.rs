@@ -1,0 +1,146 @@
+//! Policies: what turns network outputs into an action.
+
+use phaserl_export::{Head, PolicyFile};
+
+use crate::mlp::{Mlp, Workspace};
+use crate::{Error, Result};
+
+/// An action chosen by a policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action<'w> {
+    /// The index of a discrete action.
+    Discrete(usize),
+    /// A continuous action within the policy's bounds.
+    Continuous(&'w [f32]),
+}
+
+/// A policy's decision: the network's raw outputs and the action they give.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision<'w> {
+    /// Q-values (Q policy) or the pre-scaling actor outputs in `[-1, 1]` (actor).
+    pub outputs: &'w [f32],
+    /// The chosen action.
+    pub action: Action<'w>,
+}
+
+/// A discrete policy: greedy with respect to the network's Q-values.
+#[derive(Debug, Clone)]
+pub struct QPolicy<'a> {
+    mlp: Mlp<'a>,
+}
+
+/// The index of the largest value; ties go to the lowest index.
+pub fn argmax(values: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+impl<'a> QPolicy<'a> {
+    /// The network.
+    pub fn network(&self) -> &Mlp<'a> {
+        &self.mlp
+    }
+
+    /// The greedy action and the Q-values behind it.
+    pub fn act<'w, const N: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        let q = self.mlp.forward(workspace, obs, phase)?;
+        Ok(Decision { outputs: q, action: Action::Discrete(argmax(q)) })
+    }
+}
+
+/// A continuous policy: the network's outputs mapped onto the action bounds,
+/// `a = mid + half * y` with `mid = (high + low) / 2`, `half = (high - low) / 2`, then clamped
+/// into the bounds.
+#[derive(Debug, Clone)]
+pub struct Actor<'a> {
+    mlp: Mlp<'a>,
+}
+
+impl<'a> Actor<'a> {
+    /// The network.
+    pub fn network(&self) -> &Mlp<'a> {
+        &self.mlp
+    }
+
+    /// The action and the network outputs behind it.
+    pub fn act<'w, const N: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        let (y, spare) = self.mlp.forward_with_spare(workspace, obs, phase)?;
+        let file = self.mlp.file();
+        let layout = file.layout();
+        let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high) else {
+            return Err(Error::WrongHead { found: "q-values", wanted: "actor" });
+        };
+        let (low, high) = (file.array(low), file.array(high));
+        let action = &mut spare[..y.len()];
+        for ((a, &y), (l, h)) in action.iter_mut().zip(y).zip(low.iter().zip(high.iter())) {
+            let (mid, half) = ((h + l) * 0.5, (h - l) * 0.5);
+            *a = (mid + half * y).clamp(l, h);
+        }
+        Ok(Decision { outputs: y, action: Action::Continuous(action) })
+    }
+}
+
+/// Any policy a file can hold.
+#[derive(Debug, Clone)]
+pub enum Policy<'a> {
+    /// A discrete Q policy.
+    Q(QPolicy<'a>),
+    /// A continuous actor.
+    Actor(Actor<'a>),
+}
+
+impl<'a> Policy<'a> {
+    /// Parses, checks and loads a policy from `bytes`, which it borrows (no copy is made).
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
+        let file = PolicyFile::parse(bytes)?;
+        let head = file.header().head;
+        let mlp = Mlp::new(file)?;
+        Ok(match head {
+            Head::QValues => Policy::Q(QPolicy { mlp }),
+            Head::Actor => Policy::Actor(Actor { mlp }),
+        })
+    }
+
+    /// [`from_bytes`](Self::from_bytes), also checking that `workspace` is wide enough.
+    pub fn load<const N: usize>(bytes: &'a [u8], workspace: &Workspace<N>) -> Result<Self> {
+        let policy = Self::from_bytes(bytes)?;
+        policy.network().check_capacity(workspace)?;
+        Ok(policy)
+    }
+
+    /// The network.
+    pub fn network(&self) -> &Mlp<'a> {
+        match self {
+            Policy::Q(q) => q.network(),
+            Policy::Actor(a) => a.network(),
+        }
+    }
+
+    /// The policy's decision for `obs` at `phase`.
+    pub fn act<'w, const N: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        match self {
+            Policy::Q(q) => q.act(workspace, obs, phase),
+            Policy::Actor(a) => a.act(workspace, obs, phase),
+        }
+    }
+}

@@ -1,0 +1,24 @@
+/// Everything the trainer and its command line can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The command line or a configuration asks for something that does not make sense.
+    #[error("{0}")]
+    Usage(String),
+    /// The runtime refused an input (a policy file, an observation, a phase).
+    #[error(transparent)]
+    Runtime(#[from] phaserl_runtime::Error),
+    /// A policy file could not be written or read.
+    #[error("policy file: {0}")]
+    Export(#[from] phaserl_export::Error),
+    /// A file operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        source: std::io::Error,
+    },
+}
+
+/// The trainer's result type.
+pub type Result<T> = std::result::Result<T, Error>;

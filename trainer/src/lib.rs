@@ -1,0 +1,14 @@
+//! The phaserl trainer: batched phase-functioned networks with backward passes on faer, the
+//! policy files they export, and the `phaserl` command line.
+//!
+//! The trainer reuses the runtime's phase function and evaluates exported policies through the
+//! runtime, so what it reports is what a device computes.
+
+#![warn(missing_docs)]
+
+pub mod cli;
+mod error;
+pub mod nn;
+pub mod policy_file;
+
+pub use error::{Error, Result};

@@ -1,0 +1,229 @@
+//! The multi-layer perceptron: a stack of dense layers over one flat parameter vector.
+
+use faer::Par;
+use phaserl_export::{Activation, Variant};
+use phaserl_runtime::mlp::normalise;
+use phaserl_runtime::phase::phase_inputs;
+use rand::Rng;
+
+use super::{DenseShape, PhaseMix, Scalar};
+
+/// Per-entry observation normalisation, `(x - mean) / std`, stored in the policy file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObsNorm {
+    /// Means, one per observation entry.
+    pub mean: Vec<f32>,
+    /// Standard deviations (positive), one per observation entry.
+    pub std: Vec<f32>,
+}
+
+/// A (phase-functioned) MLP. The phase enters as the variant says: not at all (`np`), as extra
+/// inputs (`ip`, `ip-sincos`), or through every layer's spline (`phase`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp<T> {
+    variant: Variant,
+    observation_dim: usize,
+    norm: Option<ObsNorm>,
+    layers: Vec<DenseShape>,
+    params: Vec<T>,
+}
+
+/// What a forward pass keeps for the backward pass, and the scratch both reuse.
+#[derive(Debug, Clone, Default)]
+pub struct MlpCache<T> {
+    batch: usize,
+    mix: Option<PhaseMix>,
+    /// `acts[0]` is the staged input, `acts[l + 1]` the output of layer `l`.
+    acts: Vec<Vec<T>>,
+    scratch: Vec<T>,
+    grad: Vec<T>,
+    grad_next: Vec<T>,
+}
+
+impl<T: Scalar> MlpCache<T> {
+    /// The outputs of the last forward pass.
+    pub fn outputs(&self) -> &[T] {
+        self.acts.last().map_or(&[], |v| v.as_slice())
+    }
+
+    /// The staged inputs (normalised observation and phase inputs) of the last forward pass.
+    pub fn inputs(&self) -> &[T] {
+        self.acts.first().map_or(&[], |v| v.as_slice())
+    }
+}
+
+impl<T: Scalar> Mlp<T> {
+    /// A randomly initialised network. `widths` are the observation width, the hidden widths and
+    /// the output width; `activations` has one entry per layer.
+    pub fn new(
+        variant: Variant,
+        widths: &[usize],
+        activations: &[Activation],
+        rng: &mut impl Rng,
+    ) -> Result<Self, crate::Error> {
+        if widths.len() < 2 || activations.len() != widths.len() - 1 || widths.contains(&0) {
+            return Err(crate::Error::Usage(format!(
+                "an architecture needs at least two non-zero widths and one activation per layer (got {widths:?})"
+            )));
+        }
+        let control_points = variant.control_points();
+        let mut layers = Vec::new();
+        let mut inputs = widths[0] + variant.extra_inputs();
+        for (&outputs, &activation) in widths[1..].iter().zip(activations) {
+            layers.push(DenseShape { inputs, outputs, control_points, activation });
+            inputs = outputs;
+        }
+        let mut params = vec![T::from_f32(0.0); layers.iter().map(DenseShape::param_len).sum()];
+        let mut at = 0;
+        for l in &layers {
+            l.init(rng, &mut params[at..at + l.param_len()]);
+            at += l.param_len();
+        }
+        Ok(Mlp { variant, observation_dim: widths[0], norm: None, layers, params })
+    }
+
+    /// Sets the observation normalisation.
+    pub fn with_norm(mut self, norm: ObsNorm) -> Self {
+        self.norm = Some(norm);
+        self
+    }
+
+    /// The same network in another float type.
+    pub fn cast<U: Scalar>(&self) -> Mlp<U> {
+        Mlp {
+            variant: self.variant,
+            observation_dim: self.observation_dim,
+            norm: self.norm.clone(),
+            layers: self.layers.clone(),
+            params: self.params.iter().map(|&v| U::from_f64(v.to_f64())).collect(),
+        }
+    }
+
+    /// How the phase enters the network.
+    pub fn variant(&self) -> Variant {
+        self.variant
+    }
+
+    /// The observation width (before phase inputs).
+    pub fn observation_dim(&self) -> usize {
+        self.observation_dim
+    }
+
+    /// The output width.
+    pub fn output_dim(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.outputs)
+    }
+
+    /// The layers, input to output.
+    pub fn layers(&self) -> &[DenseShape] {
+        &self.layers
+    }
+
+    /// The observation normalisation, if any.
+    pub fn norm(&self) -> Option<&ObsNorm> {
+        self.norm.as_ref()
+    }
+
+    /// All parameters, in policy-file order.
+    pub fn params(&self) -> &[T] {
+        &self.params
+    }
+
+    /// All parameters, mutably.
+    pub fn params_mut(&mut self) -> &mut [T] {
+        &mut self.params
+    }
+
+    fn stage(&self, obs: &[f32], phases: &[f32], batch: usize, x: &mut Vec<T>) -> Result<(), crate::Error> {
+        let od = self.observation_dim;
+        let width = od + self.variant.extra_inputs();
+        if obs.len() != batch * od || phases.len() != batch {
+            return Err(crate::Error::Usage(format!(
+                "batch of {batch}: expected {} observation values and {batch} phases, got {} and {}",
+                batch * od,
+                obs.len(),
+                phases.len()
+            )));
+        }
+        x.clear();
+        x.reserve(batch * width);
+        for (o, &p) in obs.chunks_exact(od).zip(phases) {
+            match &self.norm {
+                Some(n) => x.extend(o.iter().zip(n.mean.iter().zip(&n.std)).map(|(&v, (&m, &s))| T::from_f32(normalise(v, m, s)))),
+                None => x.extend(o.iter().map(|&v| T::from_f32(v))),
+            }
+            let (extra, n) = phase_inputs(self.variant, p)?;
+            x.extend(extra[..n].iter().map(|&v| T::from_f32(v)));
+        }
+        Ok(())
+    }
+
+    /// Forward pass over `batch` samples (`obs` row-major, one phase per sample); the outputs
+    /// are in `cache.outputs()`.
+    pub fn forward<'c>(
+        &self,
+        obs: &[f32],
+        phases: &[f32],
+        batch: usize,
+        cache: &'c mut MlpCache<T>,
+        par: Par,
+    ) -> Result<&'c [T], crate::Error> {
+        let mix = PhaseMix::new(self.variant.control_points(), phases)?;
+        cache.acts.resize_with(self.layers.len() + 1, Vec::new);
+        let mut staged = std::mem::take(&mut cache.acts[0]);
+        self.stage(obs, phases, batch, &mut staged)?;
+        cache.acts[0] = staged;
+        let mut at = 0;
+        for (l, layer) in self.layers.iter().enumerate() {
+            let (done, rest) = cache.acts.split_at_mut(l + 1);
+            let y = &mut rest[0];
+            y.resize(batch * layer.outputs, T::from_f32(0.0));
+            let p = &self.params[at..at + layer.param_len()];
+            layer.forward(p, &done[l], batch, &mix, &mut cache.scratch, y, par);
+            at += layer.param_len();
+        }
+        cache.batch = batch;
+        cache.mix = Some(mix);
+        Ok(cache.outputs())
+    }
+
+    /// Backward pass for the last forward pass: adds the parameter gradients of the loss whose
+    /// gradient with respect to the outputs is `d_out` to `grads`; writes the gradient with
+    /// respect to the staged inputs into `d_in` when asked for.
+    pub fn backward(&self, cache: &mut MlpCache<T>, d_out: &[T], grads: &mut [T], d_in: Option<&mut [T]>, par: Par) {
+        let batch = cache.batch;
+        let Some(mix) = cache.mix.take() else { return };
+        let mut grad = std::mem::take(&mut cache.grad);
+        let mut grad_next = std::mem::take(&mut cache.grad_next);
+        grad.clear();
+        grad.extend_from_slice(d_out);
+        let mut at = self.params.len();
+        let mut d_in = d_in;
+        for (l, layer) in self.layers.iter().enumerate().rev() {
+            at -= layer.param_len();
+            let range = at..at + layer.param_len();
+            let dx = if l > 0 {
+                grad_next.resize(batch * layer.inputs, T::from_f32(0.0));
+                Some(grad_next.as_mut_slice())
+            } else {
+                d_in.take()
+            };
+            layer.backward(
+                &self.params[range.clone()],
+                &cache.acts[l],
+                &cache.acts[l + 1],
+                &mut grad,
+                batch,
+                &mix,
+                &mut cache.scratch,
+                &mut grads[range],
+                dx,
+                par,
+            );
+            std::mem::swap(&mut grad, &mut grad_next);
+        }
+        cache.grad = grad;
+        cache.grad_next = grad_next;
+        cache.mix = Some(mix);
+    }
+}

@@ -1,0 +1,23 @@
+//! Batched networks with backward passes, on faer.
+//!
+//! A phase-functioned dense layer with `k` control points is `k` dense layers whose outputs are
+//! mixed per sample with the runtime's spline coefficients:
+//! `Y = sum_n diag(c_n(p)) (X B_{i_n(p)}^T + b_{i_n(p)})`. The `k` weight sets are stacked into one
+//! `(k * out) x in` matrix, so the forward pass is one GEMM, and the backward pass two more
+//! (`dB = dZ^T X`, `dX = dZ B`) where `dZ` scatters each sample's output gradient into its four
+//! blocks. No per-sample weight matrix is ever formed. A plain layer is the case `k = 1`.
+//!
+//! Parameters live in one flat vector per network, in exactly the order of the policy file's
+//! payload, so export, Adam and target-network updates are single passes over a slice.
+
+mod adam;
+mod dense;
+mod gemm;
+mod mlp;
+mod scalar;
+
+pub use adam::Adam;
+pub use dense::{DenseShape, PhaseMix};
+pub use gemm::{gemm_flops, par_from_threads};
+pub use mlp::{Mlp, MlpCache, ObsNorm};
+pub use scalar::Scalar;
