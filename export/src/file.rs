@@ -1,8 +1,8 @@
 //! Reading and writing whole policy files. The byte layout is documented in `FORMAT.md`.
 
 use crate::{
-    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, Layout, MAGIC, MAX_HEADER_LEN,
-    PREAMBLE_LEN, Result,
+    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, Layout, MAGIC, MAX_HEADER_LEN, PREAMBLE_LEN,
+    Result,
 };
 
 /// A parsed, checked policy file that borrows its bytes.
@@ -40,7 +40,9 @@ fn check_values(header: &Header<'_>, layout: &Layout, get: impl Fn(usize) -> f32
     if let Some(std) = &layout.observation_std
         && std.clone().any(|i| get(i) <= 0.0)
     {
-        return Err(Error::Value("observation standard deviation must be positive"));
+        return Err(Error::Value(
+            "observation standard deviation must be positive",
+        ));
     }
     if let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high)
         && low.clone().zip(high.clone()).any(|(l, h)| get(l) > get(h))
@@ -54,7 +56,10 @@ fn check_values(header: &Header<'_>, layout: &Layout, get: impl Fn(usize) -> f32
 impl<'a> PolicyFile<'a> {
     /// Parses and checks `bytes`. Never panics, whatever the input.
     pub fn parse(bytes: &'a [u8]) -> Result<Self> {
-        let truncated = |needed: usize| Error::Truncated { needed, got: bytes.len() };
+        let truncated = |needed: usize| Error::Truncated {
+            needed,
+            got: bytes.len(),
+        };
         if bytes.len() < PREAMBLE_LEN {
             return Err(truncated(PREAMBLE_LEN));
         }
@@ -63,7 +68,10 @@ impl<'a> PolicyFile<'a> {
         }
         let version = u16_at(bytes, 4);
         if version != FORMAT_VERSION {
-            return Err(Error::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
+            return Err(Error::UnsupportedVersion {
+                found: version,
+                supported: FORMAT_VERSION,
+            });
         }
         if u16_at(bytes, 6) != 0 {
             return Err(Error::Value("reserved flags are set"));
@@ -95,19 +103,31 @@ impl<'a> PolicyFile<'a> {
         let (header, rest): (Header<'a>, _) =
             postcard::take_from_bytes(header_bytes).map_err(|_| Error::HeaderDecode)?;
         if !rest.is_empty() {
-            return Err(Error::Length("header length field exceeds the encoded header"));
+            return Err(Error::Length(
+                "header length field exceeds the encoded header",
+            ));
         }
-        if body[PREAMBLE_LEN + header_len..payload_at].iter().any(|&b| b != 0) {
+        if body[PREAMBLE_LEN + header_len..payload_at]
+            .iter()
+            .any(|&b| b != 0)
+        {
             return Err(Error::Value("padding bytes are not zero"));
         }
         header.validate()?;
         let layout = Layout::of(&header)?;
         if layout.len != payload_floats {
-            return Err(Error::Length("payload length differs from what the header implies"));
+            return Err(Error::Length(
+                "payload length differs from what the header implies",
+            ));
         }
         let payload = F32s::new(&body[payload_at..]);
         check_values(&header, &layout, |i| payload.get(i).unwrap_or(f32::NAN))?;
-        Ok(PolicyFile { header, layout, payload, checksum: computed })
+        Ok(PolicyFile {
+            header,
+            layout,
+            payload,
+            checksum: computed,
+        })
     }
 
     /// The header.
@@ -156,12 +176,17 @@ pub fn encode(header: &Header<'_>, payload: &[f32], out: &mut [u8]) -> Result<us
     header.validate()?;
     let layout = Layout::of(header)?;
     if layout.len != payload.len() {
-        return Err(Error::Length("payload length differs from what the header implies"));
+        return Err(Error::Length(
+            "payload length differs from what the header implies",
+        ));
     }
     check_values(header, &layout, |i| payload[i])?;
     let needed = encoded_len(header, payload.len())?;
     if out.len() < needed {
-        return Err(Error::BufferTooSmall { needed, got: out.len() });
+        return Err(Error::BufferTooSmall {
+            needed,
+            got: out.len(),
+        });
     }
     let h = header_len(header)?;
     if h > MAX_HEADER_LEN as usize {

@@ -181,26 +181,37 @@ impl Header<'_> {
         }
         let first = self.layers.first().ok_or(Shape("network has no layers"))?;
         if first.inputs as usize != self.network_inputs() {
-            return Err(Shape("first layer's inputs differ from observation plus phase inputs"));
+            return Err(Shape(
+                "first layer's inputs differ from observation plus phase inputs",
+            ));
         }
         for pair in self.layers.windows(2) {
             if pair[0].outputs != pair[1].inputs {
-                return Err(Shape("a layer's inputs differ from the previous layer's outputs"));
+                return Err(Shape(
+                    "a layer's inputs differ from the previous layer's outputs",
+                ));
             }
         }
         if self.layers.iter().any(|l| l.inputs == 0 || l.outputs == 0) {
             return Err(Shape("a layer has zero width"));
         }
         if let Some(est) = &self.estimator {
-            if est.height_index >= self.observation_dim || est.velocity_index >= self.observation_dim
+            if est.height_index >= self.observation_dim
+                || est.velocity_index >= self.observation_dim
             {
-                return Err(Shape("estimator reads an observation entry that does not exist"));
+                return Err(Shape(
+                    "estimator reads an observation entry that does not exist",
+                ));
             }
             if est.phases < 2 || est.phases % 2 != 0 {
-                return Err(crate::Error::Value("estimator phases must be even and at least 2"));
+                return Err(crate::Error::Value(
+                    "estimator phases must be even and at least 2",
+                ));
             }
             if !(est.low.is_finite() && est.high.is_finite() && est.low < est.high) {
-                return Err(crate::Error::Value("estimator thresholds must be finite with low < high"));
+                return Err(crate::Error::Value(
+                    "estimator thresholds must be finite with low < high",
+                ));
             }
         }
         Ok(())

@@ -35,7 +35,10 @@ struct Cursor(usize);
 
 impl Cursor {
     fn take(&mut self, n: usize) -> Result<Range<usize>> {
-        let end = self.0.checked_add(n).ok_or(Error::Shape("payload too large"))?;
+        let end = self
+            .0
+            .checked_add(n)
+            .ok_or(Error::Shape("payload too large"))?;
         let r = self.0..end;
         self.0 = end;
         Ok(r)
@@ -73,6 +76,13 @@ impl Layout {
                 .push(LayerLayout { weights, bias })
                 .map_err(|_| Error::Shape("too many layers"))?;
         }
-        Ok(Layout { observation_mean, observation_std, action_low, action_high, layers, len: at.0 })
+        Ok(Layout {
+            observation_mean,
+            observation_std,
+            action_low,
+            action_high,
+            layers,
+            len: at.0,
+        })
     }
 }

@@ -10,12 +10,10 @@ mod layout;
 mod view;
 
 pub use error::{Error, Result};
-pub use file::{PolicyFile, encode, encoded_len};
 #[cfg(feature = "std")]
 pub use file::encode_to_vec;
-pub use header::{
-    Activation, DenseSpec, EstimatorSpec, Head, Header, Provenance, Variant,
-};
+pub use file::{PolicyFile, encode, encoded_len};
+pub use header::{Activation, DenseSpec, EstimatorSpec, Head, Header, Provenance, Variant};
 pub use layout::{LayerLayout, Layout};
 pub use view::F32s;
 

@@ -11,7 +11,9 @@ impl<'a> F32s<'a> {
     /// Views `bytes` as f32s; a trailing partial value is ignored.
     pub fn new(bytes: &'a [u8]) -> Self {
         let whole = bytes.len() / 4 * 4;
-        F32s { bytes: &bytes[..whole] }
+        F32s {
+            bytes: &bytes[..whole],
+        }
     }
 
     /// Number of values.
@@ -32,7 +34,9 @@ impl<'a> F32s<'a> {
 
     /// The values `range` (in f32 units), or `None` if it reaches past the end.
     pub fn slice(&self, range: core::ops::Range<usize>) -> Option<F32s<'a>> {
-        let bytes = self.bytes.get(range.start.checked_mul(4)?..range.end.checked_mul(4)?)?;
+        let bytes = self
+            .bytes
+            .get(range.start.checked_mul(4)?..range.end.checked_mul(4)?)?;
         Some(F32s { bytes })
     }
 

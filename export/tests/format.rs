@@ -8,8 +8,20 @@ use phaserl_export::{
 fn header(variant: Variant, head: Head, norm: bool) -> Header<'static> {
     let extra = variant.extra_inputs() as u32;
     let mut layers = heapless::Vec::new();
-    layers.push(DenseSpec { inputs: 3 + extra, outputs: 4, activation: Activation::Relu }).unwrap();
-    layers.push(DenseSpec { inputs: 4, outputs: 2, activation: Activation::Tanh }).unwrap();
+    layers
+        .push(DenseSpec {
+            inputs: 3 + extra,
+            outputs: 4,
+            activation: Activation::Relu,
+        })
+        .unwrap();
+    layers
+        .push(DenseSpec {
+            inputs: 4,
+            outputs: 2,
+            activation: Activation::Tanh,
+        })
+        .unwrap();
     Header {
         variant,
         head,
@@ -17,7 +29,13 @@ fn header(variant: Variant, head: Head, norm: bool) -> Header<'static> {
         observation_norm: norm,
         layers,
         estimator: None,
-        provenance: Provenance { environment: "test", algorithm: "none", seed: 7, training_steps: 11, trainer_version: "0" },
+        provenance: Provenance {
+            environment: "test",
+            algorithm: "none",
+            seed: 7,
+            training_steps: 11,
+            trainer_version: "0",
+        },
     }
 }
 
@@ -48,7 +66,13 @@ fn with_crc(mut bytes: Vec<u8>) -> Vec<u8> {
 
 #[test]
 fn round_trip_every_variant_and_head() {
-    for variant in [Variant::NoPhase, Variant::InputPhase, Variant::InputSinCos, Variant::Functioned { control_points: 4 }, Variant::Functioned { control_points: 8 }] {
+    for variant in [
+        Variant::NoPhase,
+        Variant::InputPhase,
+        Variant::InputSinCos,
+        Variant::Functioned { control_points: 4 },
+        Variant::Functioned { control_points: 8 },
+    ] {
         for head in [Head::QValues, Head::Actor] {
             for norm in [false, true] {
                 let h = header(variant, head, norm);
@@ -59,7 +83,10 @@ fn round_trip_every_variant_and_head() {
                 assert_eq!(f.header(), &h);
                 assert_eq!(f.payload().iter().collect::<Vec<_>>(), p);
                 let w = &f.layout().layers[0].weights;
-                assert_eq!(w.len(), variant.control_points() * 4 * (3 + variant.extra_inputs()));
+                assert_eq!(
+                    w.len(),
+                    variant.control_points() * 4 * (3 + variant.extra_inputs())
+                );
             }
         }
     }
@@ -72,7 +99,10 @@ fn payload_starts_aligned() {
     let payload_at = 16 + header_len + (4 - (16 + header_len) % 4) % 4;
     assert_eq!(payload_at % 4, 0);
     let first = f32::from_le_bytes(bytes[payload_at..payload_at + 4].try_into().unwrap());
-    assert_eq!(first, PolicyFile::parse(&bytes).unwrap().payload().get(0).unwrap());
+    assert_eq!(
+        first,
+        PolicyFile::parse(&bytes).unwrap().payload().get(0).unwrap()
+    );
 }
 
 #[test]
@@ -80,7 +110,10 @@ fn encode_into_a_small_buffer_is_an_error() {
     let h = header(Variant::NoPhase, Head::QValues, false);
     let p = payload(&h);
     let mut buf = [0u8; 32];
-    assert!(matches!(encode(&h, &p, &mut buf), Err(Error::BufferTooSmall { .. })));
+    assert!(matches!(
+        encode(&h, &p, &mut buf),
+        Err(Error::BufferTooSmall { .. })
+    ));
 }
 
 #[test]
@@ -91,34 +124,65 @@ fn rejections() {
     assert_eq!(PolicyFile::parse(&b).unwrap_err(), Error::BadMagic);
     let mut b = good.clone();
     b[4] = 9;
-    assert_eq!(PolicyFile::parse(&b).unwrap_err(), Error::UnsupportedVersion { found: 9, supported: 1 });
+    assert_eq!(
+        PolicyFile::parse(&b).unwrap_err(),
+        Error::UnsupportedVersion {
+            found: 9,
+            supported: 1
+        }
+    );
     for n in [0, 3, 15, 16, 40, good.len() - 1] {
-        assert!(matches!(PolicyFile::parse(&good[..n]).unwrap_err(), Error::Truncated { .. }), "{n}");
+        assert!(
+            matches!(
+                PolicyFile::parse(&good[..n]).unwrap_err(),
+                Error::Truncated { .. }
+            ),
+            "{n}"
+        );
     }
     let mut b = good.clone();
     b.push(0);
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), Error::Length(_)));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        Error::Length(_)
+    ));
     let mut b = good.clone();
     let last = b.len() - 10;
     b[last] ^= 1;
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), Error::ChecksumMismatch { .. }));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        Error::ChecksumMismatch { .. }
+    ));
     // A NaN weight with a valid checksum.
     let mut b = good.clone();
     let n = b.len();
     b[n - 8..n - 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    assert!(matches!(PolicyFile::parse(&with_crc(b)).unwrap_err(), Error::NonFinite { .. }));
+    assert!(matches!(
+        PolicyFile::parse(&with_crc(b)).unwrap_err(),
+        Error::NonFinite { .. }
+    ));
     // Header bytes that do not decode, with a valid checksum.
     let mut b = good.clone();
     b[16..24].fill(0xff);
-    assert!(matches!(PolicyFile::parse(&with_crc(b)).unwrap_err(), Error::HeaderDecode | Error::Shape(_) | Error::Length(_)));
+    assert!(matches!(
+        PolicyFile::parse(&with_crc(b)).unwrap_err(),
+        Error::HeaderDecode | Error::Shape(_) | Error::Length(_)
+    ));
 }
 
 #[test]
 fn inconsistent_headers_are_refused_when_writing() {
     let mut h = header(Variant::NoPhase, Head::QValues, false);
     h.layers[1].inputs = 5;
-    assert!(matches!(encode_to_vec(&h, &[0.0; 64]), Err(Error::Shape(_))));
-    let h = header(Variant::Functioned { control_points: 3 }, Head::QValues, false);
+    assert!(matches!(
+        encode_to_vec(&h, &[0.0; 64]),
+        Err(Error::Shape(_))
+    ));
+    let h = header(
+        Variant::Functioned { control_points: 3 },
+        Head::QValues,
+        false,
+    );
     assert!(matches!(encode_to_vec(&h, &[]), Err(Error::Shape(_))));
     let h = header(Variant::NoPhase, Head::QValues, false);
     let mut p = payload(&h);

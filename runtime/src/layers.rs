@@ -68,11 +68,16 @@ pub struct DenseWeights<'a> {
 impl DenseWeights<'_> {
     fn row(&self, control_point: usize, output: usize) -> &[u8] {
         let start = (control_point * self.outputs + output) * self.inputs * 4;
-        self.weights.as_bytes().get(start..start + self.inputs * 4).unwrap_or(&[])
+        self.weights
+            .as_bytes()
+            .get(start..start + self.inputs * 4)
+            .unwrap_or(&[])
     }
 
     fn bias(&self, control_point: usize, output: usize) -> f32 {
-        self.bias.get(control_point * self.outputs + output).unwrap_or(0.0)
+        self.bias
+            .get(control_point * self.outputs + output)
+            .unwrap_or(0.0)
     }
 
     /// `y = act(W x + b)` with the single weight set (plain layers: `np`, `ip`, `ip-sincos`).

@@ -21,7 +21,10 @@ pub struct Workspace<const N: usize> {
 impl<const N: usize> Workspace<N> {
     /// A zeroed workspace; `const`, so it can initialise a `static`.
     pub const fn new() -> Self {
-        Workspace { front: [0.0; N], back: [0.0; N] }
+        Workspace {
+            front: [0.0; N],
+            back: [0.0; N],
+        }
     }
 
     /// Values each buffer holds.
@@ -79,7 +82,10 @@ impl<'a> Mlp<'a> {
     pub fn check_capacity<const N: usize>(&self, _workspace: &Workspace<N>) -> Result<()> {
         let needed = self.required_capacity();
         if needed > N {
-            return Err(Error::Capacity { needed, capacity: N });
+            return Err(Error::Capacity {
+                needed,
+                capacity: N,
+            });
         }
         Ok(())
     }
@@ -101,7 +107,10 @@ impl<'a> Mlp<'a> {
     fn stage_input(&self, obs: &[f32], phase: f32, buf: &mut [f32]) -> Result<usize> {
         let expected = self.observation_dim();
         if obs.len() != expected {
-            return Err(Error::ObservationLength { expected, got: obs.len() });
+            return Err(Error::ObservationLength {
+                expected,
+                got: obs.len(),
+            });
         }
         if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFiniteObservation { index });
@@ -110,7 +119,8 @@ impl<'a> Mlp<'a> {
         match (&layout.observation_mean, &layout.observation_std) {
             (Some(mean), Some(std)) => {
                 let (mean, std) = (self.file.array(mean), self.file.array(std));
-                for ((dst, &x), (m, s)) in buf.iter_mut().zip(obs).zip(mean.iter().zip(std.iter())) {
+                for ((dst, &x), (m, s)) in buf.iter_mut().zip(obs).zip(mean.iter().zip(std.iter()))
+                {
                     *dst = normalise(x, m, s);
                 }
             }
@@ -128,7 +138,8 @@ impl<'a> Mlp<'a> {
         obs: &[f32],
         phase: f32,
     ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, obs, phase).map(|(out, _)| out)
+        self.forward_with_spare(workspace, obs, phase)
+            .map(|(out, _)| out)
     }
 
     /// [`forward`](Self::forward), also handing back the workspace buffer the outputs are not in.

@@ -50,7 +50,9 @@ impl PhaseFunction {
     /// A spline over `control_points` sets (4 to 64).
     pub fn new(control_points: usize) -> Result<Self> {
         match u16::try_from(control_points) {
-            Ok(k) if (4..=MAX_CONTROL_POINTS).contains(&k) => Ok(PhaseFunction { control_points: k }),
+            Ok(k) if (4..=MAX_CONTROL_POINTS).contains(&k) => {
+                Ok(PhaseFunction { control_points: k })
+            }
             _ => Err(Error::ControlPoints(control_points)),
         }
     }
@@ -140,7 +142,11 @@ mod tests {
             let pf = PhaseFunction::new(k).unwrap();
             for j in 0..k {
                 let cps = pf.eval(CYCLE * j as f32 / k as f32).unwrap();
-                let one = cps.indices[cps.weights.iter().position(|&w| (w - 1.0).abs() < 1e-4).unwrap()];
+                let one = cps.indices[cps
+                    .weights
+                    .iter()
+                    .position(|&w| (w - 1.0).abs() < 1e-4)
+                    .unwrap()];
                 assert_eq!(usize::from(one), j % k, "k = {k}, knot {j}");
             }
             assert_eq!(pf.eval(0.0).unwrap().indices[1], 0);

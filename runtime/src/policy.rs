@@ -54,7 +54,10 @@ impl<'a> QPolicy<'a> {
         phase: f32,
     ) -> Result<Decision<'w>> {
         let q = self.mlp.forward(workspace, obs, phase)?;
-        Ok(Decision { outputs: q, action: Action::Discrete(argmax(q)) })
+        Ok(Decision {
+            outputs: q,
+            action: Action::Discrete(argmax(q)),
+        })
     }
 }
 
@@ -83,7 +86,10 @@ impl<'a> Actor<'a> {
         let file = self.mlp.file();
         let layout = file.layout();
         let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high) else {
-            return Err(Error::WrongHead { found: "q-values", wanted: "actor" });
+            return Err(Error::WrongHead {
+                found: "q-values",
+                wanted: "actor",
+            });
         };
         let (low, high) = (file.array(low), file.array(high));
         let action = &mut spare[..y.len()];
@@ -91,7 +97,10 @@ impl<'a> Actor<'a> {
             let (mid, half) = ((h + l) * 0.5, (h - l) * 0.5);
             *a = (mid + half * y).clamp(l, h);
         }
-        Ok(Decision { outputs: y, action: Action::Continuous(action) })
+        Ok(Decision {
+            outputs: y,
+            action: Action::Continuous(action),
+        })
     }
 }
 

@@ -19,7 +19,11 @@ use crate::{Error, Result};
 pub const CLI_CAPACITY: usize = 4096;
 
 #[derive(Parser, Debug)]
-#[command(name = "phaserl", version, about = "Train, export, inspect and run phase-functioned policies")]
+#[command(
+    name = "phaserl",
+    version,
+    about = "Train, export, inspect and run phase-functioned policies"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -129,7 +133,12 @@ struct ActArgs {
     /// The policy file.
     policy: PathBuf,
     /// The observation, comma-separated.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
     obs: Vec<f32>,
     /// The phase in radians.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -147,7 +156,9 @@ where
 {
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
-        Err(e) if e.use_stderr() => return Err(Error::Usage(e.render().to_string().trim_end().to_owned())),
+        Err(e) if e.use_stderr() => {
+            return Err(Error::Usage(e.render().to_string().trim_end().to_owned()));
+        }
         Err(e) => {
             print!("{}", e.render());
             return Ok(());
@@ -163,7 +174,9 @@ where
 fn init(a: InitArgs) -> Result<()> {
     let variant = variant_of(a.variant, a.k)?;
     if a.arch.len() < 2 {
-        return Err(Error::Usage("--arch needs at least an input and an output width".into()));
+        return Err(Error::Usage(
+            "--arch needs at least an input and an output width".into(),
+        ));
     }
     let (head, last) = match a.head {
         HeadArg::Q => (Head::QValues, Activation::Linear),
@@ -189,7 +202,12 @@ fn init(a: InitArgs) -> Result<()> {
     };
     let bytes = policy_file::encode(&mlp, &meta)?;
     policy_file::write_atomic(&a.out, &bytes)?;
-    println!("wrote {} ({} bytes, {} parameters)", a.out.display(), bytes.len(), mlp.params().len());
+    println!(
+        "wrote {} ({} bytes, {} parameters)",
+        a.out.display(),
+        bytes.len(),
+        mlp.params().len()
+    );
     Ok(())
 }
 
@@ -259,7 +277,11 @@ fn head_name(h: Head) -> &'static str {
 }
 
 fn rows(v: F32s<'_>, width: usize) -> Vec<Vec<f32>> {
-    v.iter().collect::<Vec<_>>().chunks(width.max(1)).map(<[f32]>::to_vec).collect()
+    v.iter()
+        .collect::<Vec<_>>()
+        .chunks(width.max(1))
+        .map(<[f32]>::to_vec)
+        .collect()
 }
 
 fn inspect(a: InspectArgs) -> Result<()> {
@@ -268,20 +290,48 @@ fn inspect(a: InspectArgs) -> Result<()> {
     let h = file.header();
     let k = h.variant.control_points();
     if !a.json {
-        println!("{}: phaserl policy, format version {}", a.policy.display(), phaserl_export::FORMAT_VERSION);
+        println!(
+            "{}: phaserl policy, format version {}",
+            a.policy.display(),
+            phaserl_export::FORMAT_VERSION
+        );
         println!("  {} bytes, CRC-32 {:#010x}", bytes.len(), file.checksum());
-        println!("  variant {} with {} control point{}", h.variant.name(), k, if k == 1 { "" } else { "s" });
-        println!("  head {}, observation {} values{}", head_name(h.head), h.observation_dim, if h.observation_norm { " (normalised)" } else { "" });
+        println!(
+            "  variant {} with {} control point{}",
+            h.variant.name(),
+            k,
+            if k == 1 { "" } else { "s" }
+        );
+        println!(
+            "  head {}, observation {} values{}",
+            head_name(h.head),
+            h.observation_dim,
+            if h.observation_norm {
+                " (normalised)"
+            } else {
+                ""
+            }
+        );
         let widths: Vec<String> = std::iter::once(h.network_inputs().to_string())
-            .chain(h.layers.iter().map(|l| format!("{} {}", l.outputs, l.activation.name())))
+            .chain(
+                h.layers
+                    .iter()
+                    .map(|l| format!("{} {}", l.outputs, l.activation.name())),
+            )
             .collect();
         println!("  layers {}", widths.join(" -> "));
         println!("  parameters {}", file.layout().len);
         if let Some(e) = &h.estimator {
-            println!("  phase estimator: height obs[{}], velocity obs[{}], {} phases, thresholds {} .. {}", e.height_index, e.velocity_index, e.phases, e.low, e.high);
+            println!(
+                "  phase estimator: height obs[{}], velocity obs[{}], {} phases, thresholds {} .. {}",
+                e.height_index, e.velocity_index, e.phases, e.low, e.high
+            );
         }
         let p = &h.provenance;
-        println!("  provenance: env {}, algorithm {}, seed {}, {} training steps, trainer {}", p.environment, p.algorithm, p.seed, p.training_steps, p.trainer_version);
+        println!(
+            "  provenance: env {}, algorithm {}, seed {}, {} training steps, trainer {}",
+            p.environment, p.algorithm, p.seed, p.training_steps, p.trainer_version
+        );
         return Ok(());
     }
     let layout = file.layout();
@@ -295,12 +345,17 @@ fn inspect(a: InspectArgs) -> Result<()> {
                 inputs: spec.inputs,
                 out: spec.outputs,
                 activation: spec.activation.name(),
-                weights: rows(file.array(&l.weights), outputs * inputs).into_iter().map(|cp| cp.chunks(inputs).map(<[f32]>::to_vec).collect()).collect(),
+                weights: rows(file.array(&l.weights), outputs * inputs)
+                    .into_iter()
+                    .map(|cp| cp.chunks(inputs).map(<[f32]>::to_vec).collect())
+                    .collect(),
                 bias: rows(file.array(&l.bias), outputs),
             }
         })
         .collect();
-    let vec_of = |r: &Option<std::ops::Range<usize>>| r.as_ref().map(|r| file.array(r).iter().collect::<Vec<_>>());
+    let vec_of = |r: &Option<std::ops::Range<usize>>| {
+        r.as_ref().map(|r| file.array(r).iter().collect::<Vec<_>>())
+    };
     let out = InspectJson {
         format_version: phaserl_export::FORMAT_VERSION,
         variant: h.variant.name(),
@@ -309,9 +364,19 @@ fn inspect(a: InspectArgs) -> Result<()> {
         observation_dim: h.observation_dim,
         activations: h.layers.iter().map(|l| l.activation.name()).collect(),
         layers,
-        obs_norm: vec_of(&layout.observation_mean).zip(vec_of(&layout.observation_std)).map(|(mean, std)| NormJson { mean, std }),
-        action_bounds: vec_of(&layout.action_low).zip(vec_of(&layout.action_high)).map(|(low, high)| BoundsJson { low, high }),
-        estimator: h.estimator.map(|e| EstimatorJson { height_index: e.height_index, velocity_index: e.velocity_index, phases: e.phases, low: e.low, high: e.high }),
+        obs_norm: vec_of(&layout.observation_mean)
+            .zip(vec_of(&layout.observation_std))
+            .map(|(mean, std)| NormJson { mean, std }),
+        action_bounds: vec_of(&layout.action_low)
+            .zip(vec_of(&layout.action_high))
+            .map(|(low, high)| BoundsJson { low, high }),
+        estimator: h.estimator.map(|e| EstimatorJson {
+            height_index: e.height_index,
+            velocity_index: e.velocity_index,
+            phases: e.phases,
+            low: e.low,
+            high: e.high,
+        }),
         provenance: ProvenanceJson {
             environment: h.provenance.environment,
             algorithm: h.provenance.algorithm,
@@ -323,7 +388,10 @@ fn inspect(a: InspectArgs) -> Result<()> {
         crc32: file.checksum(),
         bytes: bytes.len(),
     };
-    println!("{}", serde_json::to_string(&out).map_err(|e| Error::Usage(e.to_string()))?);
+    println!(
+        "{}",
+        serde_json::to_string(&out).map_err(|e| Error::Usage(e.to_string()))?
+    );
     Ok(())
 }
 
@@ -349,9 +417,15 @@ fn act(a: ActArgs) -> Result<()> {
         Action::Discrete(i) => ActionJson::Discrete(i),
         Action::Continuous(v) => ActionJson::Continuous(v),
     };
-    let line = ActJson { outputs: d.outputs, action };
+    let line = ActJson {
+        outputs: d.outputs,
+        action,
+    };
     if a.json {
-        println!("{}", serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
+        );
     } else {
         println!("outputs: {:?}", line.outputs);
         match line.action {

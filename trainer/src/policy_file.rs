@@ -37,9 +37,12 @@ pub fn encode(mlp: &Mlp<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
             outputs: u32_of(l.outputs, "layer width")?,
             activation: l.activation,
         };
-        layers
-            .push(spec)
-            .map_err(|_| Error::Usage(format!("a policy file holds at most {} layers", phaserl_export::MAX_LAYERS)))?;
+        layers.push(spec).map_err(|_| {
+            Error::Usage(format!(
+                "a policy file holds at most {} layers",
+                phaserl_export::MAX_LAYERS
+            ))
+        })?;
     }
     let header = Header {
         variant: mlp.variant(),
@@ -61,7 +64,9 @@ pub fn encode(mlp: &Mlp<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
             payload.extend_from_slice(high);
         }
         (Head::Actor, None) => return Err(Error::Usage("an actor needs action bounds".into())),
-        (Head::QValues, Some(_)) => return Err(Error::Usage("a Q policy has no action bounds".into())),
+        (Head::QValues, Some(_)) => {
+            return Err(Error::Usage("a Q policy has no action bounds".into()));
+        }
         (Head::QValues, None) => {}
     }
     payload.extend_from_slice(mlp.params());
@@ -72,13 +77,22 @@ pub fn encode(mlp: &Mlp<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
 /// then renamed over `path`. A reader never sees a half-written file, and a failure leaves any
 /// previous file untouched.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Io { path: path.display().to_string(), source };
+    let io = |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let name = path.file_name().ok_or_else(|| Error::Usage(format!("{} is not a file path", path.display())))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::Usage(format!("{} is not a file path", path.display())))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -93,5 +107,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Reads a whole file.
 pub fn read(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|source| Error::Io { path: path.display().to_string(), source })
+    std::fs::read(path).map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })
 }

@@ -12,14 +12,25 @@ const TAU: f32 = std::f32::consts::TAU;
 /// `L = sum r * y` for fixed random `r`, so `dL/dy = r`.
 fn loss(mlp: &Mlp<f64>, obs: &[f32], phases: &[f32], r: &[f64]) -> f64 {
     let mut cache = MlpCache::default();
-    let y = mlp.forward(obs, phases, phases.len(), &mut cache, Par::Seq).unwrap();
+    let y = mlp
+        .forward(obs, phases, phases.len(), &mut cache, Par::Seq)
+        .unwrap();
     y.iter().zip(r).map(|(a, b)| a * b).sum()
 }
 
 fn phases_for(k: usize, batch: usize, rng: &mut Xoshiro256PlusPlus) -> Vec<f32> {
-    let mut p: Vec<f32> = (0..batch).map(|_| rng.random_range(-20.0f32..20.0)).collect();
+    let mut p: Vec<f32> = (0..batch)
+        .map(|_| rng.random_range(-20.0f32..20.0))
+        .collect();
     // Knots, 0, a full cycle and a large phase.
-    let specials = [0.0, TAU, TAU / k as f32, 2.0 * TAU / k as f32, -TAU / k as f32, 1234.5];
+    let specials = [
+        0.0,
+        TAU,
+        TAU / k as f32,
+        2.0 * TAU / k as f32,
+        -TAU / k as f32,
+        1234.5,
+    ];
     for (dst, s) in p.iter_mut().zip(specials) {
         *dst = s;
     }
@@ -31,12 +42,17 @@ fn check(variant: Variant, widths: &[usize], acts: &[Activation], seed: u64) {
     let mlp32 = Mlp::<f32>::new(variant, widths, acts, &mut rng).unwrap();
     let mut mlp = mlp32.cast::<f64>();
     let batch = 7;
-    let obs: Vec<f32> = (0..batch * widths[0]).map(|_| rng.random_range(-1.5f32..1.5)).collect();
+    let obs: Vec<f32> = (0..batch * widths[0])
+        .map(|_| rng.random_range(-1.5f32..1.5))
+        .collect();
     let phases = phases_for(variant.control_points().max(4), batch, &mut rng);
-    let r: Vec<f64> = (0..batch * mlp.output_dim()).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let r: Vec<f64> = (0..batch * mlp.output_dim())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
 
     let mut cache = MlpCache::default();
-    mlp.forward(&obs, &phases, batch, &mut cache, Par::Seq).unwrap();
+    mlp.forward(&obs, &phases, batch, &mut cache, Par::Seq)
+        .unwrap();
     let mut grads = vec![0.0f64; mlp.params().len()];
     mlp.backward(&mut cache, &r, &mut grads, None, Par::Seq);
 
@@ -66,7 +82,10 @@ fn check(variant: Variant, widths: &[usize], acts: &[Activation], seed: u64) {
 
 #[test]
 fn plain_layers_every_activation() {
-    for (s, act) in [Activation::Linear, Activation::Relu, Activation::Tanh].into_iter().enumerate() {
+    for (s, act) in [Activation::Linear, Activation::Relu, Activation::Tanh]
+        .into_iter()
+        .enumerate()
+    {
         for v in [Variant::NoPhase, Variant::InputPhase, Variant::InputSinCos] {
             check(v, &[5, 6], &[act], s as u64);
         }
@@ -76,8 +95,16 @@ fn plain_layers_every_activation() {
 #[test]
 fn phase_layers_every_activation_and_k() {
     for k in [4u16, 5, 8] {
-        for (s, act) in [Activation::Linear, Activation::Relu, Activation::Tanh].into_iter().enumerate() {
-            check(Variant::Functioned { control_points: k }, &[5, 6], &[act], 10 + s as u64 + u64::from(k));
+        for (s, act) in [Activation::Linear, Activation::Relu, Activation::Tanh]
+            .into_iter()
+            .enumerate()
+        {
+            check(
+                Variant::Functioned { control_points: k },
+                &[5, 6],
+                &[act],
+                10 + s as u64 + u64::from(k),
+            );
         }
     }
 }
@@ -104,15 +131,30 @@ fn whole_networks() {
 /// input is the observation itself).
 #[test]
 fn input_gradient() {
-    for (i, v) in [Variant::NoPhase, Variant::Functioned { control_points: 4 }].into_iter().enumerate() {
+    for (i, v) in [Variant::NoPhase, Variant::Functioned { control_points: 4 }]
+        .into_iter()
+        .enumerate()
+    {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(200 + i as u64);
-        let mlp = Mlp::<f32>::new(v, &[6, 8, 3], &[Activation::Tanh, Activation::Linear], &mut rng).unwrap().cast::<f64>();
+        let mlp = Mlp::<f32>::new(
+            v,
+            &[6, 8, 3],
+            &[Activation::Tanh, Activation::Linear],
+            &mut rng,
+        )
+        .unwrap()
+        .cast::<f64>();
         let batch = 4;
-        let obs: Vec<f32> = (0..batch * 6).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        let obs: Vec<f32> = (0..batch * 6)
+            .map(|_| rng.random_range(-1.0f32..1.0))
+            .collect();
         let phases = phases_for(4, batch, &mut rng);
-        let r: Vec<f64> = (0..batch * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let r: Vec<f64> = (0..batch * 3)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
         let mut cache = MlpCache::default();
-        mlp.forward(&obs, &phases, batch, &mut cache, Par::Seq).unwrap();
+        mlp.forward(&obs, &phases, batch, &mut cache, Par::Seq)
+            .unwrap();
         let mut grads = vec![0.0; mlp.params().len()];
         let mut d_in = vec![0.0; batch * 6];
         mlp.backward(&mut cache, &r, &mut grads, Some(&mut d_in), Par::Seq);
@@ -125,7 +167,11 @@ fn input_gradient() {
             o[j] = obs[j] - eps;
             let down = loss(&mlp, &o, &phases, &r);
             let numeric = (up - down) / (2.0 * f64::from(eps));
-            assert!((numeric - d_in[j]).abs() <= 1e-4 * numeric.abs().max(1.0), "input {j}: {} vs {numeric}", d_in[j]);
+            assert!(
+                (numeric - d_in[j]).abs() <= 1e-4 * numeric.abs().max(1.0),
+                "input {j}: {} vs {numeric}",
+                d_in[j]
+            );
         }
     }
 }

@@ -21,7 +21,15 @@ pub struct Adam<T> {
 impl<T: Scalar> Adam<T> {
     /// Adam with the usual defaults (0.9, 0.999, 1e-8) for `len` parameters.
     pub fn new(len: usize, lr: f64) -> Self {
-        Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, m: vec![T::from_f32(0.0); len], v: vec![T::from_f32(0.0); len], t: 0 }
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            m: vec![T::from_f32(0.0); len],
+            v: vec![T::from_f32(0.0); len],
+            t: 0,
+        }
     }
 
     /// Steps taken so far.
@@ -38,7 +46,12 @@ impl<T: Scalar> Adam<T> {
         let step = T::from_f64(self.lr / (1.0 - self.beta1.powi(t)));
         let v_scale = T::from_f64(1.0 / (1.0 - self.beta2.powi(t)));
         let eps = T::from_f64(self.eps);
-        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
             *m = b1 * *m + one_b1 * g;
             *v = b2 * *v + one_b2 * g * g;
             *p -= step * *m / ((*v * v_scale).sqrt() + eps);

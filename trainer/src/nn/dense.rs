@@ -29,8 +29,14 @@ impl PhaseMix {
             return Ok(PhaseMix::Plain);
         }
         let pf = PhaseFunction::new(control_points)?;
-        let samples = phases.iter().map(|&p| pf.eval(p)).collect::<Result<_, _>>()?;
-        Ok(PhaseMix::Phase { control_points, samples })
+        let samples = phases
+            .iter()
+            .map(|&p| pf.eval(p))
+            .collect::<Result<_, _>>()?;
+        Ok(PhaseMix::Phase {
+            control_points,
+            samples,
+        })
     }
 }
 
@@ -91,22 +97,24 @@ impl DenseShape {
         }
     }
 
-    /// `y = act(mix(x W^T + b))` for `batch` samples; `z` is scratch.
-    #[allow(clippy::too_many_arguments)]
+    /// `y = act(mix(x W^T + b))` for every sample (row) of `x`; `z` is scratch.
     pub fn forward<T: Scalar>(
         &self,
         params: &[T],
         x: &[T],
-        batch: usize,
         mix: &PhaseMix,
         z: &mut Vec<T>,
         y: &mut [T],
         par: Par,
     ) {
+        let batch = x.len() / self.inputs;
         let (w, b) = params.split_at(self.weight_len());
         let out = self.outputs;
         match mix {
-            PhaseMix::Phase { samples, control_points } if self.control_points > 1 => {
+            PhaseMix::Phase {
+                samples,
+                control_points,
+            } if self.control_points > 1 => {
                 debug_assert_eq!(*control_points, self.control_points);
                 let width = self.control_points * out;
                 z.resize(batch * width, T::from_f32(0.0));
@@ -138,20 +146,19 @@ impl DenseShape {
     /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
     /// overwritten). Parameter gradients are added to `grads`; the input gradient is written to
     /// `dx` when asked for. `dz` is scratch.
-    #[allow(clippy::too_many_arguments)]
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
         x: &[T],
         y: &[T],
         dy: &mut [T],
-        batch: usize,
         mix: &PhaseMix,
         dz: &mut Vec<T>,
         grads: &mut [T],
         dx: Option<&mut [T]>,
         par: Par,
     ) {
+        let batch = x.len() / self.inputs;
         let out = self.outputs;
         for (d, &yv) in dy.iter_mut().zip(y).take(batch * out) {
             *d *= act_grad(self.activation, yv);

@@ -6,7 +6,11 @@ use super::Scalar;
 
 /// `Par::Seq` for one thread, faer's rayon pool otherwise.
 pub fn par_from_threads(threads: usize) -> Par {
-    if threads <= 1 { Par::Seq } else { Par::rayon(threads) }
+    if threads <= 1 {
+        Par::Seq
+    } else {
+        Par::rayon(threads)
+    }
 }
 
 /// Floating-point operations of an `m x k` by `k x n` product.
@@ -19,7 +23,16 @@ fn accum(add: bool) -> Accum {
 }
 
 /// `C (m x n) (+)= A (m x k) * B^T`, with `B` stored `n x k`.
-pub(crate) fn nt<T: Scalar>(c: &mut [T], a: &[T], b: &[T], m: usize, n: usize, k: usize, add: bool, par: Par) {
+pub(crate) fn nt<T: Scalar>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    n: usize,
+    k: usize,
+    add: bool,
+    par: Par,
+) {
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, m, k);
     let b = MatRef::from_row_major_slice(b, n, k);
@@ -27,7 +40,16 @@ pub(crate) fn nt<T: Scalar>(c: &mut [T], a: &[T], b: &[T], m: usize, n: usize, k
 }
 
 /// `C (m x n) (+)= A^T * B`, with `A` stored `k x m` and `B` stored `k x n`.
-pub(crate) fn tn<T: Scalar>(c: &mut [T], a: &[T], b: &[T], m: usize, n: usize, k: usize, add: bool, par: Par) {
+pub(crate) fn tn<T: Scalar>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    n: usize,
+    k: usize,
+    add: bool,
+    par: Par,
+) {
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, k, m);
     let b = MatRef::from_row_major_slice(b, k, n);
@@ -35,7 +57,16 @@ pub(crate) fn tn<T: Scalar>(c: &mut [T], a: &[T], b: &[T], m: usize, n: usize, k
 }
 
 /// `C (m x n) (+)= A (m x k) * B (k x n)`.
-pub(crate) fn nn<T: Scalar>(c: &mut [T], a: &[T], b: &[T], m: usize, n: usize, k: usize, add: bool, par: Par) {
+pub(crate) fn nn<T: Scalar>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    n: usize,
+    k: usize,
+    add: bool,
+    par: Par,
+) {
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, m, k);
     let b = MatRef::from_row_major_slice(b, k, n);

@@ -70,7 +70,12 @@ impl<T: Scalar> Mlp<T> {
         let mut layers = Vec::new();
         let mut inputs = widths[0] + variant.extra_inputs();
         for (&outputs, &activation) in widths[1..].iter().zip(activations) {
-            layers.push(DenseShape { inputs, outputs, control_points, activation });
+            layers.push(DenseShape {
+                inputs,
+                outputs,
+                control_points,
+                activation,
+            });
             inputs = outputs;
         }
         let mut params = vec![T::from_f32(0.0); layers.iter().map(DenseShape::param_len).sum()];
@@ -79,7 +84,13 @@ impl<T: Scalar> Mlp<T> {
             l.init(rng, &mut params[at..at + l.param_len()]);
             at += l.param_len();
         }
-        Ok(Mlp { variant, observation_dim: widths[0], norm: None, layers, params })
+        Ok(Mlp {
+            variant,
+            observation_dim: widths[0],
+            norm: None,
+            layers,
+            params,
+        })
     }
 
     /// Sets the observation normalisation.
@@ -95,7 +106,11 @@ impl<T: Scalar> Mlp<T> {
             observation_dim: self.observation_dim,
             norm: self.norm.clone(),
             layers: self.layers.clone(),
-            params: self.params.iter().map(|&v| U::from_f64(v.to_f64())).collect(),
+            params: self
+                .params
+                .iter()
+                .map(|&v| U::from_f64(v.to_f64()))
+                .collect(),
         }
     }
 
@@ -134,7 +149,13 @@ impl<T: Scalar> Mlp<T> {
         &mut self.params
     }
 
-    fn stage(&self, obs: &[f32], phases: &[f32], batch: usize, x: &mut Vec<T>) -> Result<(), crate::Error> {
+    fn stage(
+        &self,
+        obs: &[f32],
+        phases: &[f32],
+        batch: usize,
+        x: &mut Vec<T>,
+    ) -> Result<(), crate::Error> {
         let od = self.observation_dim;
         let width = od + self.variant.extra_inputs();
         if obs.len() != batch * od || phases.len() != batch {
@@ -149,7 +170,11 @@ impl<T: Scalar> Mlp<T> {
         x.reserve(batch * width);
         for (o, &p) in obs.chunks_exact(od).zip(phases) {
             match &self.norm {
-                Some(n) => x.extend(o.iter().zip(n.mean.iter().zip(&n.std)).map(|(&v, (&m, &s))| T::from_f32(normalise(v, m, s)))),
+                Some(n) => x.extend(
+                    o.iter()
+                        .zip(n.mean.iter().zip(&n.std))
+                        .map(|(&v, (&m, &s))| T::from_f32(normalise(v, m, s))),
+                ),
                 None => x.extend(o.iter().map(|&v| T::from_f32(v))),
             }
             let (extra, n) = phase_inputs(self.variant, p)?;
@@ -179,7 +204,7 @@ impl<T: Scalar> Mlp<T> {
             let y = &mut rest[0];
             y.resize(batch * layer.outputs, T::from_f32(0.0));
             let p = &self.params[at..at + layer.param_len()];
-            layer.forward(p, &done[l], batch, &mix, &mut cache.scratch, y, par);
+            layer.forward(p, &done[l], &mix, &mut cache.scratch, y, par);
             at += layer.param_len();
         }
         cache.batch = batch;
@@ -190,7 +215,14 @@ impl<T: Scalar> Mlp<T> {
     /// Backward pass for the last forward pass: adds the parameter gradients of the loss whose
     /// gradient with respect to the outputs is `d_out` to `grads`; writes the gradient with
     /// respect to the staged inputs into `d_in` when asked for.
-    pub fn backward(&self, cache: &mut MlpCache<T>, d_out: &[T], grads: &mut [T], d_in: Option<&mut [T]>, par: Par) {
+    pub fn backward(
+        &self,
+        cache: &mut MlpCache<T>,
+        d_out: &[T],
+        grads: &mut [T],
+        d_in: Option<&mut [T]>,
+        par: Par,
+    ) {
         let batch = cache.batch;
         let Some(mix) = cache.mix.take() else { return };
         let mut grad = std::mem::take(&mut cache.grad);
@@ -213,7 +245,6 @@ impl<T: Scalar> Mlp<T> {
                 &cache.acts[l],
                 &cache.acts[l + 1],
                 &mut grad,
-                batch,
                 &mix,
                 &mut cache.scratch,
                 &mut grads[range],

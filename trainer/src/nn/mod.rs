@@ -18,6 +18,7 @@ mod scalar;
 
 pub use adam::Adam;
 pub use dense::{DenseShape, PhaseMix};
+pub use faer::Par;
 pub use gemm::{gemm_flops, par_from_threads};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
 pub use scalar::Scalar;

@@ -1,0 +1,251 @@
+//! Bad input never panics: over 100,000 mutated, truncated and random byte strings the loader
+//! returns errors (or a policy, for a mutation that happens to be valid), and the policies
+//! answer NaN, infinite and huge observations and phases with values or typed errors.
+
+mod common;
+
+use common::*;
+use phaserl::export::{Head, Variant};
+use phaserl::runtime::{Error, Policy, Workspace};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestRunner};
+use std::sync::OnceLock;
+
+fn seeds() -> &'static Vec<Vec<u8>> {
+    static SEEDS: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
+    SEEDS.get_or_init(|| {
+        vec![
+            random_policy(
+                Variant::Functioned { control_points: 4 },
+                &[6, 5, 3],
+                Head::QValues,
+                true,
+                1,
+            )
+            .1,
+            random_policy(Variant::InputSinCos, &[4, 7, 2], Head::Actor, true, 2).1,
+            random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 3).1,
+        ]
+    })
+}
+
+fn with_crc(mut bytes: Vec<u8>) -> Vec<u8> {
+    if bytes.len() >= 4 {
+        let n = bytes.len() - 4;
+        let crc = crc32fast_hash(&bytes[..n]);
+        bytes[n..].copy_from_slice(&crc.to_le_bytes());
+    }
+    bytes
+}
+
+/// CRC-32 (IEEE), bit by bit: an independent implementation, to re-sign mutated files.
+fn crc32fast_hash(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// Loads `bytes`; when it loads, acts on a fixed observation. Must never panic.
+fn exercise(bytes: &[u8]) -> bool {
+    let mut ws = Workspace::<64>::new();
+    match Policy::load(bytes, &ws) {
+        Ok(p) => {
+            let obs = vec![0.5f32; p.network().observation_dim()];
+            let _ = p.act(&mut ws, &obs, 1.0);
+            true
+        }
+        Err(_) => false,
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Mutation {
+    Flip { at: usize, bit: u8 },
+    Set { at: usize, value: u8 },
+    Truncate { len: usize },
+    Splice { at: usize, junk: Vec<u8> },
+}
+
+fn mutations() -> impl Strategy<Value = (usize, Vec<Mutation>, bool)> {
+    let m = prop_oneof![
+        (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip { at, bit }),
+        (any::<usize>(), any::<u8>()).prop_map(|(at, value)| Mutation::Set { at, value }),
+        any::<usize>().prop_map(|len| Mutation::Truncate { len }),
+        (
+            any::<usize>(),
+            proptest::collection::vec(any::<u8>(), 0..16)
+        )
+            .prop_map(|(at, junk)| Mutation::Splice { at, junk }),
+    ];
+    (0usize..3, proptest::collection::vec(m, 1..4), any::<bool>())
+}
+
+fn apply(mut b: Vec<u8>, ms: &[Mutation]) -> Vec<u8> {
+    for m in ms {
+        if b.is_empty() {
+            break;
+        }
+        match m {
+            Mutation::Flip { at, bit } => {
+                let i = at % b.len();
+                b[i] ^= 1 << bit;
+            }
+            Mutation::Set { at, value } => {
+                let i = at % b.len();
+                b[i] = *value;
+            }
+            Mutation::Truncate { len } => b.truncate(len % b.len()),
+            Mutation::Splice { at, junk } => {
+                let i = at % b.len();
+                b.splice(i..i, junk.iter().copied());
+            }
+        }
+    }
+    b
+}
+
+#[test]
+fn mutated_and_random_bytes_never_panic() {
+    let mut runner = TestRunner::new(Config {
+        cases: 60_000,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    let loaded = std::cell::Cell::new(0usize);
+    runner
+        .run(&mutations(), |(which, ms, resign)| {
+            let mut b = apply(seeds()[which].clone(), &ms);
+            if resign {
+                // Re-sign, so the mutation reaches the header and value checks behind the CRC.
+                b = with_crc(b);
+            }
+            if exercise(&b) {
+                loaded.set(loaded.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    let mut runner = TestRunner::new(Config {
+        cases: 40_000,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    runner
+        .run(&proptest::collection::vec(any::<u8>(), 0..300), |mut b| {
+            // Half of the random strings get a valid preamble, so parsing goes past the magic.
+            if b.len() > 8 && b[0] & 1 == 0 {
+                b[..4].copy_from_slice(b"PHRL");
+                b[4..8].copy_from_slice(&[1, 0, 0, 0]);
+            }
+            let b = with_crc(b);
+            exercise(&b);
+            Ok(())
+        })
+        .unwrap();
+    // Some re-signed mutations (of weights, say) are valid files: the loader must accept them.
+    eprintln!("{} of 60,000 mutated files loaded", loaded.get());
+    assert!(
+        loaded.get() > 0,
+        "no mutated file loaded: the mutations never left the file valid"
+    );
+}
+
+#[test]
+fn unsigned_mutations_are_caught_by_the_checksum() {
+    let good = &seeds()[0];
+    for i in 0..good.len() {
+        for bit in 0..8 {
+            let mut b = good.clone();
+            b[i] ^= 1 << bit;
+            let ws = Workspace::<64>::new();
+            assert!(
+                Policy::load(&b, &ws).is_err(),
+                "flip at byte {i} bit {bit} was accepted"
+            );
+        }
+    }
+}
+
+fn wild_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        Just(f32::NAN),
+        Just(f32::INFINITY),
+        Just(f32::NEG_INFINITY),
+        Just(f32::MAX),
+        Just(f32::MIN),
+        Just(f32::MIN_POSITIVE),
+        Just(-0.0f32),
+        any::<f32>(),
+        -1e6f32..1e6,
+    ]
+}
+
+#[test]
+fn wild_observations_and_phases_never_panic() {
+    let policies: Vec<Policy<'static>> = seeds()
+        .iter()
+        .map(|b| Policy::from_bytes(b).unwrap())
+        .collect();
+    let mut runner = TestRunner::new(Config {
+        cases: 20_000,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    runner
+        .run(
+            &(
+                0usize..3,
+                proptest::collection::vec(wild_f32(), 0..9),
+                wild_f32(),
+            ),
+            |(which, obs, phase)| {
+                let p = &policies[which];
+                let mut ws = Workspace::<64>::new();
+                match p.act(&mut ws, &obs, phase) {
+                    Ok(d) => {
+                        prop_assert!(obs.iter().all(|v| v.is_finite()) && phase.is_finite());
+                        prop_assert!(d.outputs.iter().all(|v| v.is_finite()));
+                    }
+                    Err(Error::NonFinitePhase) => prop_assert!(!phase.is_finite()),
+                    Err(Error::NonFiniteObservation { index }) => {
+                        prop_assert!(!obs[index].is_finite())
+                    }
+                    Err(Error::ObservationLength { expected, got }) => {
+                        prop_assert_ne!(expected, got)
+                    }
+                    Err(Error::NonFiniteOutput) => prop_assert!(obs.iter().any(|v| v.abs() > 1e30)),
+                    Err(e) => prop_assert!(false, "unexpected error {e}"),
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+}
+
+#[test]
+fn too_wide_for_the_workspace_is_a_capacity_error() {
+    let (_, bytes) = random_policy(Variant::NoPhase, &[4, 100, 2], Head::QValues, false, 9);
+    let ws = Workspace::<64>::new();
+    assert_eq!(
+        Policy::load(&bytes, &ws).unwrap_err(),
+        Error::Capacity {
+            needed: 100,
+            capacity: 64
+        }
+    );
+    let p = Policy::from_bytes(&bytes).unwrap();
+    let mut ws = Workspace::<64>::new();
+    assert!(matches!(
+        p.act(&mut ws, &[0.0; 4], 0.0),
+        Err(Error::Capacity { .. })
+    ));
+}

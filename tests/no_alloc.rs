@@ -1,0 +1,101 @@
+//! The runtime acts without touching the heap: a counting global allocator sees zero
+//! allocations over 10,000 actions of each policy kind.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use common::*;
+use phaserl::export::{Head, Variant};
+use phaserl::runtime::{Policy, Workspace};
+
+struct Counting;
+
+thread_local! {
+    // Only this thread's allocations count: tests run side by side on the harness's threads.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn note_allocation() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note_allocation();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note_allocation();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCATIONS.with(Cell::get) - before)
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let (v, n) = count(|| vec![1u8; 64]);
+    assert_eq!(v.len(), 64);
+    assert!(n >= 1, "the counting allocator must see a Vec allocation");
+}
+
+#[test]
+fn ten_thousand_actions_allocate_nothing() {
+    let cases = [
+        (
+            Variant::Functioned { control_points: 4 },
+            vec![30, 8, 8, 5],
+            Head::QValues,
+        ),
+        (Variant::InputSinCos, vec![30, 8, 8, 5], Head::QValues),
+        (
+            Variant::Functioned { control_points: 4 },
+            vec![11, 64, 32, 3],
+            Head::Actor,
+        ),
+    ];
+    for (i, (variant, widths, head)) in cases.into_iter().enumerate() {
+        let (_, bytes) = random_policy(variant, &widths, head, true, 500 + i as u64);
+        let obs: Vec<Vec<f32>> = (0..100)
+            .map(|s| {
+                (0..widths[0])
+                    .map(|j| ((s * 7 + j) as f32 * 0.13).sin())
+                    .collect()
+            })
+            .collect();
+        let (checksum, allocations) = count(|| {
+            let mut ws = Workspace::<128>::new();
+            let policy = Policy::load(&bytes, &ws).unwrap();
+            let mut checksum = 0.0f32;
+            for step in 0..10_000 {
+                let d = policy
+                    .act(&mut ws, &obs[step % obs.len()], step as f32 * 0.01)
+                    .unwrap();
+                checksum += d.outputs[0];
+            }
+            checksum
+        });
+        assert!(checksum.is_finite());
+        assert_eq!(
+            allocations, 0,
+            "{variant:?} {head:?}: the runtime allocated"
+        );
+    }
+}

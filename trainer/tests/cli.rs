@@ -1,0 +1,232 @@
+//! The `phaserl` command line: `init`, `inspect`, `act`, their JSON contracts, and one clear
+//! error line with a non-zero exit (never a panic) on bad input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn phaserl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phaserl"))
+        .args(args)
+        .output()
+        .expect("phaserl runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("phaserl-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+fn fails_cleanly(out: &Output) -> String {
+    assert!(!out.status.success());
+    assert_ne!(
+        out.status.code(),
+        Some(101),
+        "panicked: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(err.starts_with("error"), "no error line: {err}");
+    err
+}
+
+#[test]
+fn init_inspect_act_round_trip() {
+    let p = tmp("phase.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,8,8,5",
+        "--variant",
+        "phase",
+        "--k",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        ps,
+    ]));
+    let summary = ok(&phaserl(&["inspect", ps]));
+    assert!(summary.contains("variant phase with 4 control points"));
+
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["inspect", ps, "--json"]))).unwrap();
+    for field in [
+        "format_version",
+        "variant",
+        "k",
+        "activations",
+        "layers",
+        "obs_norm",
+        "action_bounds",
+        "provenance",
+    ] {
+        assert!(json.get(field).is_some(), "inspect --json lacks {field}");
+    }
+    assert_eq!(json["variant"], "phase");
+    assert_eq!(json["k"], 4);
+    assert_eq!(
+        json["activations"],
+        serde_json::json!(["relu", "relu", "linear"])
+    );
+    let l0 = &json["layers"][0];
+    assert_eq!((l0["in"].as_u64(), l0["out"].as_u64()), (Some(30), Some(8)));
+    let w = l0["weights"].as_array().unwrap();
+    assert_eq!(w.len(), 4);
+    assert_eq!(w[0].as_array().unwrap().len(), 8);
+    assert_eq!(w[0][0].as_array().unwrap().len(), 30);
+    assert_eq!(l0["bias"].as_array().unwrap().len(), 4);
+    assert_eq!(json["provenance"]["seed"], 3);
+
+    // `act` against the weights `inspect` printed: at phase 0 (a knot) the network is control
+    // point 0's plain MLP, which this recomputes from the JSON.
+    let obs: Vec<f32> = (0..30).map(|i| (i as f32 * 0.3).sin()).collect();
+    let obs_arg = obs.iter().map(f32::to_string).collect::<Vec<_>>().join(",");
+    let line: serde_json::Value = serde_json::from_str(&ok(&phaserl(&[
+        "act", ps, "--obs", &obs_arg, "--phase", "0", "--json",
+    ])))
+    .unwrap();
+    let mut x: Vec<f64> = obs.iter().map(|&v| f64::from(v)).collect();
+    for (li, layer) in json["layers"].as_array().unwrap().iter().enumerate() {
+        let w = &layer["weights"][0];
+        let b = &layer["bias"][0];
+        x = (0..layer["out"].as_u64().unwrap() as usize)
+            .map(|o| {
+                let z: f64 = w[o]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .zip(&x)
+                    .map(|(w, x)| w.as_f64().unwrap() * x)
+                    .sum::<f64>()
+                    + b[o].as_f64().unwrap();
+                if li < 2 { z.max(0.0) } else { z }
+            })
+            .collect();
+    }
+    let outputs: Vec<f64> = line["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (a, b) in outputs.iter().zip(&x) {
+        assert!((a - b).abs() < 1e-5, "act {outputs:?} vs recomputed {x:?}");
+    }
+    let best = (0..5).fold(0, |m, i| if x[i] > x[m] { i } else { m });
+    assert_eq!(line["action"], best);
+}
+
+#[test]
+fn actor_and_plain_variants() {
+    for variant in ["np", "ip", "ip-sincos"] {
+        let p = tmp(&format!("actor-{variant}.phrl"));
+        let ps = p.to_str().unwrap();
+        ok(&phaserl(&[
+            "init",
+            "--arch",
+            "11,16,3",
+            "--variant",
+            variant,
+            "--head",
+            "actor",
+            "--action-low",
+            "-2",
+            "--action-high",
+            "2",
+            "--out",
+            ps,
+        ]));
+        let json: serde_json::Value =
+            serde_json::from_str(&ok(&phaserl(&["inspect", ps, "--json"]))).unwrap();
+        assert_eq!(json["k"], 1);
+        assert_eq!(
+            json["action_bounds"]["low"],
+            serde_json::json!([-2.0, -2.0, -2.0])
+        );
+        let line: serde_json::Value = serde_json::from_str(&ok(&phaserl(&[
+            "act",
+            ps,
+            "--obs",
+            "1,2,3,4,5,6,7,8,9,10,11",
+            "--phase",
+            "2.5",
+            "--json",
+        ])))
+        .unwrap();
+        let a = line["action"].as_array().unwrap();
+        assert_eq!(a.len(), 3);
+        assert!(a.iter().all(|v| v.as_f64().unwrap().abs() <= 2.0));
+    }
+}
+
+#[test]
+fn bad_input_is_one_clear_error() {
+    let p = tmp("bad.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "3,4,2",
+        "--variant",
+        "phase",
+        "--out",
+        ps,
+    ]));
+    assert!(
+        fails_cleanly(&phaserl(&["act", ps, "--obs", "1,2", "--phase", "0"])).contains("expects 3")
+    );
+    assert!(
+        fails_cleanly(&phaserl(&["act", ps, "--obs", "1,nan,2", "--phase", "0"]))
+            .contains("not a finite")
+    );
+    assert!(
+        fails_cleanly(&phaserl(&["act", ps, "--obs", "1,2,3", "--phase", "inf"])).contains("phase")
+    );
+    fails_cleanly(&phaserl(&["act", ps, "--obs", "1,x,3"]));
+    fails_cleanly(&phaserl(&["init", "--arch", "3", "--out", ps]));
+    fails_cleanly(&phaserl(&[
+        "init",
+        "--arch",
+        "3,4",
+        "--variant",
+        "phase",
+        "--k",
+        "2",
+        "--out",
+        ps,
+    ]));
+    fails_cleanly(&phaserl(&["inspect", "/nonexistent/policy.phrl"]));
+    let bytes = std::fs::read(&p).unwrap();
+    let cut = tmp("cut.phrl");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(fails_cleanly(&phaserl(&["inspect", cut.to_str().unwrap()])).contains("truncated"));
+    let mut flipped = bytes.clone();
+    flipped[bytes.len() - 9] ^= 0x10;
+    std::fs::write(&cut, &flipped).unwrap();
+    assert!(
+        fails_cleanly(&phaserl(&["act", cut.to_str().unwrap(), "--obs", "1,2,3"]))
+            .contains("checksum")
+    );
+    // A failed init leaves the previous file untouched.
+    fails_cleanly(&phaserl(&["init", "--arch", "3,0,2", "--out", ps]));
+    assert_eq!(std::fs::read(&p).unwrap(), bytes);
+}
+
+#[test]
+fn help_for_every_command() {
+    for cmd in ["init", "inspect", "act"] {
+        let out = ok(&phaserl(&[cmd, "--help"]));
+        assert!(out.contains("Usage"), "{cmd} --help");
+    }
+}
