@@ -1,1 +1,79 @@
-fn main() {}
+//! Per-action time of a Hopper-sized actor (11-400-300-3), plain and phase-functioned (k = 4),
+//! beside the memory-bound floor: one f32 dot-product sweep over the phase actor's four weight
+//! sets that a forward pass reads, with the same kernel.
+//!
+//! Run: `cargo bench -p phaserl-runtime --bench act`
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use phaserl_export::{Activation, DenseSpec, Head, Header, Layout, Provenance, Variant, encode_to_vec};
+use phaserl_runtime::{Policy, Workspace, layers::dot};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+
+const WIDTHS: [u32; 4] = [11, 400, 300, 3];
+
+fn actor(variant: Variant) -> Vec<u8> {
+    let mut layers = heapless::Vec::new();
+    for (i, pair) in WIDTHS.windows(2).enumerate() {
+        let activation = if i == 2 { Activation::Tanh } else { Activation::Relu };
+        layers.push(DenseSpec { inputs: pair[0], outputs: pair[1], activation }).unwrap();
+    }
+    let header = Header {
+        variant,
+        head: Head::Actor,
+        observation_dim: WIDTHS[0],
+        observation_norm: false,
+        layers,
+        estimator: None,
+        provenance: Provenance { environment: "bench", algorithm: "init", seed: 0, training_steps: 0, trainer_version: "bench" },
+    };
+    let layout = Layout::of(&header).unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut payload: Vec<f32> = (0..layout.len).map(|_| rng.random_range(-0.05f32..0.05)).collect();
+    payload[layout.action_low.clone().unwrap()].fill(-1.0);
+    payload[layout.action_high.clone().unwrap()].fill(1.0);
+    encode_to_vec(&header, &payload).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let obs: Vec<f32> = (0..11).map(|i| (i as f32 * 0.7).sin()).collect();
+    let plain = actor(Variant::NoPhase);
+    let phase = actor(Variant::Functioned { control_points: 4 });
+    let mut ws = Box::new(Workspace::<512>::new());
+    let mut group = c.benchmark_group("hopper_actor_11_400_300_3");
+
+    let p = Policy::load(&plain, &ws).unwrap();
+    group.bench_function("plain", |b| b.iter(|| p.act(&mut ws, black_box(&obs), black_box(1.0)).unwrap().outputs[0]));
+    let q = Policy::load(&phase, &ws).unwrap();
+    let mut t = 0.0f32;
+    group.bench_function("phase_k4", |b| {
+        b.iter(|| {
+            t += 0.01;
+            q.act(&mut ws, black_box(&obs), black_box(t)).unwrap().outputs[0]
+        })
+    });
+
+    // The floor: every weight row the phase actor reads (all four sets of every layer), dotted
+    // with an input of the right width by the same kernel, and nothing else.
+    let file = q.network().file();
+    let rows: Vec<(&[u8], usize)> = file
+        .header()
+        .layers
+        .iter()
+        .zip(&file.layout().layers)
+        .flat_map(|(spec, l)| {
+            let w = file.array(&l.weights).as_bytes();
+            w.chunks_exact(spec.inputs as usize * 4).map(move |r| (r, spec.inputs as usize))
+        })
+        .collect();
+    let x = vec![0.5f32; 400];
+    group.bench_function("floor_dot_sweep_phase_bytes", |b| {
+        b.iter(|| rows.iter().fold(0.0f32, |s, &(r, n)| s + dot(black_box(r), &x[..n])))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

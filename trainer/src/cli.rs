@@ -37,6 +37,8 @@ enum Command {
     Inspect(InspectArgs),
     /// Run a policy through the runtime on one observation and phase.
     Act(ActArgs),
+    /// Measure the trainer's DDPG update throughput against faer's GEMM rate on the same shapes.
+    Bench(crate::bench::BenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -168,6 +170,7 @@ where
         Command::Init(a) => init(a),
         Command::Inspect(a) => inspect(a),
         Command::Act(a) => act(a),
+        Command::Bench(a) => crate::bench::run(a),
     }
 }
 

@@ -6,6 +6,8 @@
 
 #![warn(missing_docs)]
 
+pub mod algos;
+pub mod bench;
 pub mod cli;
 mod error;
 pub mod nn;

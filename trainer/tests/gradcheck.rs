@@ -54,7 +54,7 @@ fn check(variant: Variant, widths: &[usize], acts: &[Activation], seed: u64) {
     mlp.forward(&obs, &phases, batch, &mut cache, Par::Seq)
         .unwrap();
     let mut grads = vec![0.0f64; mlp.params().len()];
-    mlp.backward(&mut cache, &r, &mut grads, None, Par::Seq);
+    mlp.backward(&mut cache, &r, Some(&mut grads), None, Par::Seq);
 
     let eps = 1e-6;
     let n = mlp.params().len();
@@ -157,7 +157,7 @@ fn input_gradient() {
             .unwrap();
         let mut grads = vec![0.0; mlp.params().len()];
         let mut d_in = vec![0.0; batch * 6];
-        mlp.backward(&mut cache, &r, &mut grads, Some(&mut d_in), Par::Seq);
+        mlp.backward(&mut cache, &r, Some(&mut grads), Some(&mut d_in), Par::Seq);
         // Observations are f32, so perturb by an f32-representable step.
         let eps = 1.0f32 / 1024.0;
         for j in 0..obs.len() {

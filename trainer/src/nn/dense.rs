@@ -68,6 +68,15 @@ fn act<T: Scalar>(a: Activation, x: T) -> T {
     }
 }
 
+/// Applies the activation to every value of `v` in place.
+fn activate_all<T: Scalar>(a: Activation, v: &mut [T]) {
+    match a {
+        Activation::Linear => {}
+        Activation::Relu => v.iter_mut().for_each(|x| *x = act(Activation::Relu, *x)),
+        Activation::Tanh => v.iter_mut().for_each(|x| *x = x.tanh()),
+    }
+}
+
 /// The activation's derivative, from its output.
 fn act_grad<T: Scalar>(a: Activation, y: T) -> T {
     match a {
@@ -111,41 +120,43 @@ impl DenseShape {
         let (w, b) = params.split_at(self.weight_len());
         let out = self.outputs;
         match mix {
-            PhaseMix::Phase {
-                samples,
-                control_points,
-            } if self.control_points > 1 => {
-                debug_assert_eq!(*control_points, self.control_points);
+            PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
                 z.resize(batch * width, T::from_f32(0.0));
                 gemm::nt(z, x, w, batch, width, self.inputs, false, par);
-                for (s, cps) in samples.iter().enumerate().take(batch) {
-                    let zs = &z[s * width..(s + 1) * width];
-                    let [i0, i1, i2, i3] = cps.indices.map(|i| usize::from(i) * out);
+                for ((zs, ys), cps) in z.chunks_exact(width).zip(y.chunks_exact_mut(out)).zip(samples) {
+                    let block = |v: &[T], n: usize| -> (usize, usize) {
+                        let at = usize::from(cps.indices[n]) * out;
+                        debug_assert!(at + out <= v.len());
+                        (at, at + out)
+                    };
+                    let r: [(usize, usize); 4] = [block(zs, 0), block(zs, 1), block(zs, 2), block(zs, 3)];
+                    let (z0, z1, z2, z3) = (&zs[r[0].0..r[0].1], &zs[r[1].0..r[1].1], &zs[r[2].0..r[2].1], &zs[r[3].0..r[3].1]);
+                    let (b0, b1, b2, b3) = (&b[r[0].0..r[0].1], &b[r[1].0..r[1].1], &b[r[2].0..r[2].1], &b[r[3].0..r[3].1]);
                     let [c0, c1, c2, c3] = cps.weights.map(T::from_f32);
-                    for (o, yo) in y[s * out..(s + 1) * out].iter_mut().enumerate() {
-                        let z0 = zs[i0 + o] + b[i0 + o];
-                        let z1 = zs[i1 + o] + b[i1 + o];
-                        let z2 = zs[i2 + o] + b[i2 + o];
-                        let z3 = zs[i3 + o] + b[i3 + o];
-                        *yo = act(self.activation, ((c0 * z0 + c1 * z1) + c2 * z2) + c3 * z3);
+                    for o in 0..out {
+                        ys[o] = ((c0 * (z0[o] + b0[o]) + c1 * (z1[o] + b1[o])) + c2 * (z2[o] + b2[o]))
+                            + c3 * (z3[o] + b3[o]);
                     }
+                    activate_all(self.activation, ys);
                 }
             }
             _ => {
                 gemm::nt(y, x, w, batch, out, self.inputs, false, par);
                 for row in y.chunks_exact_mut(out).take(batch) {
                     for (v, &bo) in row.iter_mut().zip(b) {
-                        *v = act(self.activation, *v + bo);
+                        *v += bo;
                     }
+                    activate_all(self.activation, row);
                 }
             }
         }
     }
 
     /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
-    /// overwritten). Parameter gradients are added to `grads`; the input gradient is written to
-    /// `dx` when asked for. `dz` is scratch.
+    /// overwritten). Parameter gradients are added to `grads` when it is given (a caller that
+    /// only needs the input gradient, like DDPG's actor step through the critic, skips their
+    /// GEMM); the input gradient is written to `dx` when asked for. `dz` is scratch.
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
@@ -154,7 +165,7 @@ impl DenseShape {
         dy: &mut [T],
         mix: &PhaseMix,
         dz: &mut Vec<T>,
-        grads: &mut [T],
+        grads: Option<&mut [T]>,
         dx: Option<&mut [T]>,
         par: Par,
     ) {
@@ -164,35 +175,47 @@ impl DenseShape {
             *d *= act_grad(self.activation, yv);
         }
         let (w, _) = params.split_at(self.weight_len());
-        let (gw, gb) = grads.split_at_mut(self.weight_len());
+        let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
         let (dz, width): (&[T], usize) = match mix {
             PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
-                dz.clear();
+                // Every block of dz is written (the four selected ones scaled, the others
+                // zeroed), so the buffer needs no clearing first.
                 dz.resize(batch * width, T::from_f32(0.0));
-                for (s, cps) in samples.iter().enumerate().take(batch) {
-                    let ds = &dy[s * out..(s + 1) * out];
-                    let zs = &mut dz[s * width..(s + 1) * width];
-                    for (&i, &c) in cps.indices.iter().zip(&cps.weights) {
-                        let (i, c) = (usize::from(i) * out, T::from_f32(c));
-                        for (o, &d) in ds.iter().enumerate() {
-                            zs[i + o] += c * d;
-                            gb[i + o] += c * d;
+                for ((zs, ds), cps) in dz.chunks_exact_mut(width).zip(dy.chunks_exact(out)).zip(samples) {
+                    for (j, zb) in zs.chunks_exact_mut(out).enumerate() {
+                        match cps.indices.iter().position(|&i| usize::from(i) == j) {
+                            Some(n) => {
+                                let c = T::from_f32(cps.weights[n]);
+                                for (z, &d) in zb.iter_mut().zip(ds) {
+                                    *z = c * d;
+                                }
+                                if let Some((_, gb)) = grads.as_mut() {
+                                    for (g, &z) in gb[j * out..(j + 1) * out].iter_mut().zip(zb.iter()) {
+                                        *g += z;
+                                    }
+                                }
+                            }
+                            None => zb.fill(T::from_f32(0.0)),
                         }
                     }
                 }
                 (&dz[..], width)
             }
             _ => {
-                for row in dy.chunks_exact(out).take(batch) {
-                    for (g, &d) in gb.iter_mut().zip(row) {
-                        *g += d;
+                if let Some((_, gb)) = grads.as_mut() {
+                    for row in dy.chunks_exact(out).take(batch) {
+                        for (g, &d) in gb.iter_mut().zip(row) {
+                            *g += d;
+                        }
                     }
                 }
                 (&dy[..batch * out], out)
             }
         };
-        gemm::tn(gw, dz, x, width, self.inputs, batch, true, par);
+        if let Some((gw, _)) = grads {
+            gemm::tn(gw, dz, x, width, self.inputs, batch, true, par);
+        }
         if let Some(dx) = dx {
             gemm::nn(dx, dz, w, batch, self.inputs, width, false, par);
         }

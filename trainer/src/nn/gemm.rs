@@ -1,8 +1,66 @@
 //! Row-major GEMM wrappers over faer: every matrix here is a row-major slice.
 
+use std::cell::RefCell;
+
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::Scalar;
+
+/// Which product a GEMM call computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GemmKind {
+    /// `A B^T`.
+    Nt,
+    /// `A^T B`.
+    Tn,
+    /// `A B`.
+    Nn,
+}
+
+/// One GEMM call's shape: `C` is `m x n`, the inner dimension `k`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GemmShape {
+    /// The product.
+    pub kind: GemmKind,
+    /// Rows of `C`.
+    pub m: usize,
+    /// Columns of `C`.
+    pub n: usize,
+    /// Inner dimension.
+    pub k: usize,
+}
+
+thread_local! {
+    static RECORDING: RefCell<Option<Vec<GemmShape>>> = const { RefCell::new(None) };
+}
+
+fn note(kind: GemmKind, m: usize, n: usize, k: usize) {
+    RECORDING.with(|r| {
+        if let Some(v) = r.borrow_mut().as_mut() {
+            v.push(GemmShape { kind, m, n, k });
+        }
+    });
+}
+
+/// Runs `f` and returns the shapes of every GEMM it called on this thread, so a benchmark can
+/// time faer alone on exactly the same products.
+pub fn record_gemms<R>(f: impl FnOnce() -> R) -> (R, Vec<GemmShape>) {
+    RECORDING.with(|r| *r.borrow_mut() = Some(Vec::new()));
+    let out = f();
+    let shapes = RECORDING.with(|r| r.borrow_mut().take()).unwrap_or_default();
+    (out, shapes)
+}
+
+/// Calls faer on `shapes` once, with buffers prepared by the caller (`bufs[i]` = `(c, a, b)`).
+pub fn replay_gemms(shapes: &[GemmShape], bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)], par: Par) {
+    for (s, (c, a, b)) in shapes.iter().zip(bufs) {
+        match s.kind {
+            GemmKind::Nt => nt(c, a, b, s.m, s.n, s.k, false, par),
+            GemmKind::Tn => tn(c, a, b, s.m, s.n, s.k, false, par),
+            GemmKind::Nn => nn(c, a, b, s.m, s.n, s.k, false, par),
+        }
+    }
+}
 
 /// `Par::Seq` for one thread, faer's rayon pool otherwise.
 pub fn par_from_threads(threads: usize) -> Par {
@@ -33,6 +91,7 @@ pub(crate) fn nt<T: Scalar>(
     add: bool,
     par: Par,
 ) {
+    note(GemmKind::Nt, m, n, k);
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, m, k);
     let b = MatRef::from_row_major_slice(b, n, k);
@@ -50,6 +109,7 @@ pub(crate) fn tn<T: Scalar>(
     add: bool,
     par: Par,
 ) {
+    note(GemmKind::Tn, m, n, k);
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, k, m);
     let b = MatRef::from_row_major_slice(b, k, n);
@@ -67,6 +127,7 @@ pub(crate) fn nn<T: Scalar>(
     add: bool,
     par: Par,
 ) {
+    note(GemmKind::Nn, m, n, k);
     let c = MatMut::from_row_major_slice_mut(c, m, n);
     let a = MatRef::from_row_major_slice(a, m, k);
     let b = MatRef::from_row_major_slice(b, k, n);

@@ -213,13 +213,13 @@ impl<T: Scalar> Mlp<T> {
     }
 
     /// Backward pass for the last forward pass: adds the parameter gradients of the loss whose
-    /// gradient with respect to the outputs is `d_out` to `grads`; writes the gradient with
+    /// gradient with respect to the outputs is `d_out` to `grads` (when given); writes the gradient with
     /// respect to the staged inputs into `d_in` when asked for.
     pub fn backward(
         &self,
         cache: &mut MlpCache<T>,
         d_out: &[T],
-        grads: &mut [T],
+        mut grads: Option<&mut [T]>,
         d_in: Option<&mut [T]>,
         par: Par,
     ) {
@@ -247,7 +247,7 @@ impl<T: Scalar> Mlp<T> {
                 &mut grad,
                 &mix,
                 &mut cache.scratch,
-                &mut grads[range],
+                grads.as_deref_mut().map(|g| &mut g[range]),
                 dx,
                 par,
             );

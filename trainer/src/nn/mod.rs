@@ -19,6 +19,6 @@ mod scalar;
 pub use adam::Adam;
 pub use dense::{DenseShape, PhaseMix};
 pub use faer::Par;
-pub use gemm::{gemm_flops, par_from_threads};
+pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
 pub use scalar::Scalar;

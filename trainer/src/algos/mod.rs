@@ -1,0 +1,3 @@
+//! Learning algorithms over the `nn` networks.
+
+pub mod ddpg;

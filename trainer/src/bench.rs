@@ -1,0 +1,144 @@
+//! `phaserl bench`: the DDPG update's throughput per variant, batch size and thread count, and
+//! how close it runs to faer's own GEMM rate on exactly the same products.
+
+use std::time::Instant;
+
+use phaserl_export::Variant;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::algos::ddpg::{Ddpg, DdpgConfig, Transitions};
+use crate::nn::{gemm_flops, par_from_threads, record_gemms, replay_gemms};
+use crate::{Error, Result};
+
+/// Flags of `phaserl bench`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Batch sizes.
+    #[arg(long, value_delimiter = ',', default_value = "64,256")]
+    batch: Vec<usize>,
+    /// Thread counts.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// Observation width (Hopper: 11).
+    #[arg(long, default_value_t = 11)]
+    obs: usize,
+    /// Action width (Hopper: 3).
+    #[arg(long, default_value_t = 3)]
+    act: usize,
+    /// Updates per timing round; every round starts from freshly initialised networks, so all
+    /// rounds (and `bench/peers/ddpg_update_torch.py`, which does the same) time the same work.
+    #[arg(long, default_value_t = 100)]
+    updates: usize,
+    /// Timing rounds per measurement, after one discarded warm-up round; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    rounds: usize,
+    /// Print one JSON line per measurement instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One measured configuration.
+#[derive(Debug, Serialize)]
+struct Row {
+    variant: &'static str,
+    batch: usize,
+    threads: usize,
+    updates_per_s: f64,
+    gflops_update: f64,
+    gflops_faer_same_shapes: f64,
+    gemm_efficiency: f64,
+    flops_per_update: u64,
+}
+
+fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Transitions {
+    let mut r = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut v = |len: usize, lo: f32, hi: f32| (0..len).map(|_| r.random_range(lo..hi)).collect::<Vec<f32>>();
+    Transitions {
+        obs: v(n * obs, -1.0, 1.0),
+        actions: v(n * act, -1.0, 1.0),
+        rewards: v(n, -1.0, 1.0),
+        next_obs: v(n * obs, -1.0, 1.0),
+        done: vec![0.0; n],
+        phases: v(n, 0.0, std::f32::consts::TAU),
+        next_phases: v(n, 0.0, std::f32::consts::TAU),
+    }
+}
+
+/// Median over `rounds` timed rounds (after one discarded warm-up round) of `calls` calls per
+/// second of the closure `round` returns; `setup` builds a fresh state for every round.
+fn median_rate<S>(rounds: usize, calls: usize, mut setup: impl FnMut() -> Result<S>, mut call: impl FnMut(&mut S) -> Result<()>) -> Result<f64> {
+    let mut rates = Vec::new();
+    for r in 0..=rounds.max(1) {
+        let mut state = setup()?;
+        let start = Instant::now();
+        for _ in 0..calls {
+            call(&mut state)?;
+        }
+        if r > 0 {
+            rates.push(calls as f64 / start.elapsed().as_secs_f64());
+        }
+    }
+    rates.sort_by(f64::total_cmp);
+    Ok(rates[rates.len() / 2])
+}
+
+fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Result<Row> {
+    let par = par_from_threads(threads);
+    let fresh = || Ddpg::new(variant, a.obs, a.act, DdpgConfig::default(), &mut Xoshiro256PlusPlus::seed_from_u64(1));
+    let data = random_batch(batch, a.obs, a.act, 2);
+    let updates_per_s = median_rate(a.rounds, a.updates, fresh, |d| d.update(&data, par).map(drop))?;
+
+    let mut ddpg = fresh()?;
+    let (_, shapes) = record_gemms(|| ddpg.update(&data, par));
+    let flops: u64 = shapes.iter().map(|s| gemm_flops(s.m, s.n, s.k)).sum();
+    let buffers = || Ok(shapes.iter().map(|s| (vec![0.0f32; s.m * s.n], vec![0.5f32; s.m * s.k], vec![0.25f32; s.k * s.n])).collect::<Vec<_>>());
+    let gemm_rate = median_rate(a.rounds, a.updates, buffers, |bufs| {
+        replay_gemms(&shapes, bufs, par);
+        Ok(())
+    })?;
+    let gflops_update = flops as f64 * updates_per_s / 1e9;
+    let gflops_faer = flops as f64 * gemm_rate / 1e9;
+    Ok(Row {
+        variant: variant.name(),
+        batch,
+        threads,
+        updates_per_s,
+        gflops_update,
+        gflops_faer_same_shapes: gflops_faer,
+        gemm_efficiency: gflops_update / gflops_faer,
+        flops_per_update: flops,
+    })
+}
+
+/// Runs the benchmark and prints a table (or JSON lines).
+pub fn run(a: BenchArgs) -> Result<()> {
+    if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {
+        return Err(Error::Usage("--batch, --threads and --updates must be positive".into()));
+    }
+    let variants = [Variant::NoPhase, Variant::Functioned { control_points: 4 }];
+    if !a.json {
+        println!("DDPG update, actor {obs}-400-300-{act}, critic {obs}-400-(+{act})-300-1, f32", obs = a.obs, act = a.act);
+        println!("{:>7} {:>5} {:>7} {:>11} {:>9} {:>10} {:>12} {:>10}", "variant", "batch", "threads", "updates/s", "pf/plain", "GFLOP/s", "faer GFLOP/s", "efficiency");
+    }
+    for &threads in &a.threads {
+        for &batch in &a.batch {
+            let mut plain_rate = None;
+            for v in variants {
+                let row = measure(v, batch, threads, &a)?;
+                let ratio = plain_rate.map_or(1.0, |p: f64| p / row.updates_per_s);
+                plain_rate.get_or_insert(row.updates_per_s);
+                if a.json {
+                    println!("{}", serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?);
+                } else {
+                    println!(
+                        "{:>7} {:>5} {:>7} {:>11.1} {:>9.2} {:>10.1} {:>12.1} {:>9.0}%",
+                        row.variant, batch, threads, row.updates_per_s, ratio, row.gflops_update, row.gflops_faer_same_shapes, 100.0 * row.gemm_efficiency
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
