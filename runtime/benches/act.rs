@@ -7,7 +7,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use phaserl_export::{Activation, DenseSpec, Head, Header, Layout, Provenance, Variant, encode_to_vec};
+use phaserl_export::{
+    Activation, DenseSpec, Head, Header, Layout, Provenance, Variant, encode_to_vec,
+};
 use phaserl_runtime::{Policy, Workspace, layers::dot};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -17,8 +19,18 @@ const WIDTHS: [u32; 4] = [11, 400, 300, 3];
 fn actor(variant: Variant) -> Vec<u8> {
     let mut layers = heapless::Vec::new();
     for (i, pair) in WIDTHS.windows(2).enumerate() {
-        let activation = if i == 2 { Activation::Tanh } else { Activation::Relu };
-        layers.push(DenseSpec { inputs: pair[0], outputs: pair[1], activation }).unwrap();
+        let activation = if i == 2 {
+            Activation::Tanh
+        } else {
+            Activation::Relu
+        };
+        layers
+            .push(DenseSpec {
+                inputs: pair[0],
+                outputs: pair[1],
+                activation,
+            })
+            .unwrap();
     }
     let header = Header {
         variant,
@@ -27,11 +39,19 @@ fn actor(variant: Variant) -> Vec<u8> {
         observation_norm: false,
         layers,
         estimator: None,
-        provenance: Provenance { environment: "bench", algorithm: "init", seed: 0, training_steps: 0, trainer_version: "bench" },
+        provenance: Provenance {
+            environment: "bench",
+            algorithm: "init",
+            seed: 0,
+            training_steps: 0,
+            trainer_version: "bench",
+        },
     };
     let layout = Layout::of(&header).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-    let mut payload: Vec<f32> = (0..layout.len).map(|_| rng.random_range(-0.05f32..0.05)).collect();
+    let mut payload: Vec<f32> = (0..layout.len)
+        .map(|_| rng.random_range(-0.05f32..0.05))
+        .collect();
     payload[layout.action_low.clone().unwrap()].fill(-1.0);
     payload[layout.action_high.clone().unwrap()].fill(1.0);
     encode_to_vec(&header, &payload).unwrap()
@@ -45,13 +65,21 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("hopper_actor_11_400_300_3");
 
     let p = Policy::load(&plain, &ws).unwrap();
-    group.bench_function("plain", |b| b.iter(|| p.act(&mut ws, black_box(&obs), black_box(1.0)).unwrap().outputs[0]));
+    group.bench_function("plain", |b| {
+        b.iter(|| {
+            p.act(&mut ws, black_box(&obs), black_box(1.0))
+                .unwrap()
+                .outputs[0]
+        })
+    });
     let q = Policy::load(&phase, &ws).unwrap();
     let mut t = 0.0f32;
     group.bench_function("phase_k4", |b| {
         b.iter(|| {
             t += 0.01;
-            q.act(&mut ws, black_box(&obs), black_box(t)).unwrap().outputs[0]
+            q.act(&mut ws, black_box(&obs), black_box(t))
+                .unwrap()
+                .outputs[0]
         })
     });
 
@@ -65,12 +93,16 @@ fn bench(c: &mut Criterion) {
         .zip(&file.layout().layers)
         .flat_map(|(spec, l)| {
             let w = file.array(&l.weights).as_bytes();
-            w.chunks_exact(spec.inputs as usize * 4).map(move |r| (r, spec.inputs as usize))
+            w.chunks_exact(spec.inputs as usize * 4)
+                .map(move |r| (r, spec.inputs as usize))
         })
         .collect();
     let x = vec![0.5f32; 400];
     group.bench_function("floor_dot_sweep_phase_bytes", |b| {
-        b.iter(|| rows.iter().fold(0.0f32, |s, &(r, n)| s + dot(black_box(r), &x[..n])))
+        b.iter(|| {
+            rows.iter()
+                .fold(0.0f32, |s, &(r, n)| s + dot(black_box(r), &x[..n]))
+        })
     });
     group.finish();
 }

@@ -54,7 +54,11 @@ struct Row {
 
 fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Transitions {
     let mut r = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let mut v = |len: usize, lo: f32, hi: f32| (0..len).map(|_| r.random_range(lo..hi)).collect::<Vec<f32>>();
+    let mut v = |len: usize, lo: f32, hi: f32| {
+        (0..len)
+            .map(|_| r.random_range(lo..hi))
+            .collect::<Vec<f32>>()
+    };
     Transitions {
         obs: v(n * obs, -1.0, 1.0),
         actions: v(n * act, -1.0, 1.0),
@@ -68,7 +72,12 @@ fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Transitions {
 
 /// Median over `rounds` timed rounds (after one discarded warm-up round) of `calls` calls per
 /// second of the closure `round` returns; `setup` builds a fresh state for every round.
-fn median_rate<S>(rounds: usize, calls: usize, mut setup: impl FnMut() -> Result<S>, mut call: impl FnMut(&mut S) -> Result<()>) -> Result<f64> {
+fn median_rate<S>(
+    rounds: usize,
+    calls: usize,
+    mut setup: impl FnMut() -> Result<S>,
+    mut call: impl FnMut(&mut S) -> Result<()>,
+) -> Result<f64> {
     let mut rates = Vec::new();
     for r in 0..=rounds.max(1) {
         let mut state = setup()?;
@@ -86,16 +95,37 @@ fn median_rate<S>(rounds: usize, calls: usize, mut setup: impl FnMut() -> Result
 
 fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Result<Row> {
     let par = par_from_threads(threads);
-    let fresh = || Ddpg::new(variant, a.obs, a.act, DdpgConfig::default(), &mut Xoshiro256PlusPlus::seed_from_u64(1));
+    let fresh = || {
+        Ddpg::new(
+            variant,
+            a.obs,
+            a.act,
+            DdpgConfig::default(),
+            &mut Xoshiro256PlusPlus::seed_from_u64(1),
+        )
+    };
     let data = random_batch(batch, a.obs, a.act, 2);
-    let updates_per_s = median_rate(a.rounds, a.updates, fresh, |d| d.update(&data, par).map(drop))?;
+    let updates_per_s = median_rate(a.rounds, a.updates, fresh, |d| {
+        d.update(&data, par).map(drop)
+    })?;
 
     let mut ddpg = fresh()?;
     let (_, shapes) = record_gemms(|| ddpg.update(&data, par));
     let flops: u64 = shapes.iter().map(|s| gemm_flops(s.m, s.n, s.k)).sum();
-    let buffers = || Ok(shapes.iter().map(|s| (vec![0.0f32; s.m * s.n], vec![0.5f32; s.m * s.k], vec![0.25f32; s.k * s.n])).collect::<Vec<_>>());
+    let buffers = || {
+        Ok(shapes
+            .iter()
+            .map(|s| {
+                (
+                    vec![0.0f32; s.m * s.n],
+                    vec![0.5f32; s.m * s.k],
+                    vec![0.25f32; s.k * s.n],
+                )
+            })
+            .collect::<Vec<_>>())
+    };
     let gemm_rate = median_rate(a.rounds, a.updates, buffers, |bufs| {
-        replay_gemms(&shapes, bufs, par);
+        replay_gemms(&shapes, bufs, threads);
         Ok(())
     })?;
     let gflops_update = flops as f64 * updates_per_s / 1e9;
@@ -115,12 +145,28 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
 /// Runs the benchmark and prints a table (or JSON lines).
 pub fn run(a: BenchArgs) -> Result<()> {
     if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {
-        return Err(Error::Usage("--batch, --threads and --updates must be positive".into()));
+        return Err(Error::Usage(
+            "--batch, --threads and --updates must be positive".into(),
+        ));
     }
     let variants = [Variant::NoPhase, Variant::Functioned { control_points: 4 }];
     if !a.json {
-        println!("DDPG update, actor {obs}-400-300-{act}, critic {obs}-400-(+{act})-300-1, f32", obs = a.obs, act = a.act);
-        println!("{:>7} {:>5} {:>7} {:>11} {:>9} {:>10} {:>12} {:>10}", "variant", "batch", "threads", "updates/s", "pf/plain", "GFLOP/s", "faer GFLOP/s", "efficiency");
+        println!(
+            "DDPG update, actor {obs}-400-300-{act}, critic {obs}-400-(+{act})-300-1, f32",
+            obs = a.obs,
+            act = a.act
+        );
+        println!(
+            "{:>7} {:>5} {:>7} {:>11} {:>9} {:>10} {:>12} {:>10}",
+            "variant",
+            "batch",
+            "threads",
+            "updates/s",
+            "pf/plain",
+            "GFLOP/s",
+            "faer GFLOP/s",
+            "efficiency"
+        );
     }
     for &threads in &a.threads {
         for &batch in &a.batch {
@@ -130,11 +176,21 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 let ratio = plain_rate.map_or(1.0, |p: f64| p / row.updates_per_s);
                 plain_rate.get_or_insert(row.updates_per_s);
                 if a.json {
-                    println!("{}", serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?);
+                    println!(
+                        "{}",
+                        serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
+                    );
                 } else {
                     println!(
                         "{:>7} {:>5} {:>7} {:>11.1} {:>9.2} {:>10.1} {:>12.1} {:>9.0}%",
-                        row.variant, batch, threads, row.updates_per_s, ratio, row.gflops_update, row.gflops_faer_same_shapes, 100.0 * row.gemm_efficiency
+                        row.variant,
+                        batch,
+                        threads,
+                        row.updates_per_s,
+                        ratio,
+                        row.gflops_update,
+                        row.gflops_faer_same_shapes,
+                        100.0 * row.gemm_efficiency
                     );
                 }
             }

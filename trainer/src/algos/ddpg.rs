@@ -5,8 +5,11 @@
 //! the phase enters its first part as the variant says and (for `phase`) its second part through
 //! the spline too; input-phase variants append the phase to the observation only once.
 
+use std::ops::Range;
+
 use phaserl_export::{Activation, Variant};
 use rand::Rng;
+use rayon::prelude::*;
 
 use crate::Result;
 use crate::nn::{Adam, Mlp, MlpCache, Par};
@@ -28,7 +31,13 @@ pub struct DdpgConfig {
 
 impl Default for DdpgConfig {
     fn default() -> Self {
-        DdpgConfig { gamma: 0.99, tau: 0.005, actor_lr: 1e-4, critic_lr: 1e-3, hidden: [400, 300] }
+        DdpgConfig {
+            gamma: 0.99,
+            tau: 0.005,
+            actor_lr: 1e-4,
+            critic_lr: 1e-3,
+            hidden: [400, 300],
+        }
     }
 }
 
@@ -78,17 +87,35 @@ struct CriticCache {
 }
 
 impl Critic {
-    fn new(variant: Variant, obs: usize, act: usize, hidden: [usize; 2], rng: &mut impl Rng) -> Result<Self> {
+    fn new(
+        variant: Variant,
+        obs: usize,
+        act: usize,
+        hidden: [usize; 2],
+        rng: &mut impl Rng,
+    ) -> Result<Self> {
         let body = Mlp::new(variant, &[obs, hidden[0]], &[Activation::Relu], rng)?;
         let head_variant = match variant {
             Variant::Functioned { .. } => variant,
             _ => Variant::NoPhase,
         };
-        let head = Mlp::new(head_variant, &[hidden[0] + act, hidden[1], 1], &[Activation::Relu, Activation::Linear], rng)?;
+        let head = Mlp::new(
+            head_variant,
+            &[hidden[0] + act, hidden[1], 1],
+            &[Activation::Relu, Activation::Linear],
+            rng,
+        )?;
         Ok(Critic { body, head })
     }
 
-    fn forward<'c>(&self, obs: &[f32], actions: &[f32], phases: &[f32], c: &'c mut CriticCache, par: Par) -> Result<&'c [f32]> {
+    fn forward<'c>(
+        &self,
+        obs: &[f32],
+        actions: &[f32],
+        phases: &[f32],
+        c: &'c mut CriticCache,
+        par: Par,
+    ) -> Result<&'c [f32]> {
         let batch = phases.len();
         let h = self.body.forward(obs, phases, batch, &mut c.body, par)?;
         let (hw, aw) = (self.body.output_dim(), actions.len() / batch.max(1));
@@ -97,33 +124,216 @@ impl Critic {
             c.joined.extend_from_slice(hr);
             c.joined.extend_from_slice(ar);
         }
-        self.head.forward(&c.joined, phases, batch, &mut c.head, par)
+        self.head
+            .forward(&c.joined, phases, batch, &mut c.head, par)
     }
 
     /// Backward from `d_q`; adds parameter gradients (body then head) when `grads` is given, and
     /// returns the gradient with respect to the actions in `d_actions`.
-    fn backward(&self, c: &mut CriticCache, d_q: &[f32], grads: Option<(&mut [f32], &mut [f32])>, d_actions: Option<&mut Vec<f32>>, par: Par) {
+    fn backward(
+        &self,
+        c: &mut CriticCache,
+        d_q: &[f32],
+        grads: Option<(&mut [f32], &mut [f32])>,
+        d_actions: Option<&mut Vec<f32>>,
+        par: Par,
+    ) {
         let batch = d_q.len();
         let width = self.head.layers()[0].inputs;
         c.d_joined.resize(batch * width, 0.0);
         let hw = self.body.output_dim();
         match grads {
             Some((g_body, g_head)) => {
-                self.head.backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
-                let d_h: Vec<f32> = c.d_joined.chunks_exact(width).flat_map(|r| r[..hw].iter().copied()).collect();
-                self.body.backward(&mut c.body, &d_h, Some(g_body), None, par);
+                self.head
+                    .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
+                let d_h: Vec<f32> = c
+                    .d_joined
+                    .chunks_exact(width)
+                    .flat_map(|r| r[..hw].iter().copied())
+                    .collect();
+                self.body
+                    .backward(&mut c.body, &d_h, Some(g_body), None, par);
             }
             // Only the action gradient is wanted: no parameter-gradient GEMMs at all.
-            None => self.head.backward(&mut c.head, d_q, None, Some(&mut c.d_joined), par),
+            None => self
+                .head
+                .backward(&mut c.head, d_q, None, Some(&mut c.d_joined), par),
         }
         if let Some(d_a) = d_actions {
             d_a.clear();
-            d_a.extend(c.d_joined.chunks_exact(width).flat_map(|r| r[hw..].iter().copied()));
+            d_a.extend(
+                c.d_joined
+                    .chunks_exact(width)
+                    .flat_map(|r| r[hw..].iter().copied()),
+            );
         }
     }
 }
 
-/// DDPG's four networks, their optimisers and scratch.
+/// The part of an update one thread does: a contiguous slice of the batch, with its own caches
+/// and gradient buffers.
+#[derive(Debug, Default)]
+struct Shard {
+    actor: MlpCache<f32>,
+    critic: CriticCache,
+    actor_grads: Vec<f32>,
+    body_grads: Vec<f32>,
+    head_grads: Vec<f32>,
+    next_actions: Vec<f32>,
+    actions: Vec<f32>,
+    d_actions: Vec<f32>,
+    loss: f32,
+}
+
+/// The networks a shard reads.
+struct Nets<'a> {
+    actor: &'a Mlp<f32>,
+    actor_target: &'a Mlp<f32>,
+    critic: &'a Critic,
+    critic_target: &'a Critic,
+    gamma: f32,
+    /// `1 / batch`: every shard scales by the whole batch, so shard gradients simply add.
+    scale: f32,
+}
+
+/// Rows `r` of a row-major array of `width` columns.
+fn rows<'a>(v: &'a [f32], width: usize, r: &Range<usize>) -> &'a [f32] {
+    &v[r.start * width..r.end * width]
+}
+
+impl Shard {
+    /// The critic's loss and gradients on rows `r`.
+    fn critic_step(&mut self, nets: &Nets<'_>, b: &Transitions, r: &Range<usize>) -> Result<()> {
+        let (od, ad) = (nets.actor.observation_dim(), nets.actor.output_dim());
+        let (obs, next_obs) = (rows(&b.obs, od, r), rows(&b.next_obs, od, r));
+        let (phases, next_phases) = (&b.phases[r.clone()], &b.next_phases[r.clone()]);
+        // Targets: y = r + gamma (1 - done) Q'(s', mu'(s')).
+        self.next_actions.clear();
+        self.next_actions
+            .extend_from_slice(nets.actor_target.forward(
+                next_obs,
+                next_phases,
+                r.len(),
+                &mut self.actor,
+                Par::Seq,
+            )?);
+        let next_q = nets.critic_target.forward(
+            next_obs,
+            &self.next_actions,
+            next_phases,
+            &mut self.critic,
+            Par::Seq,
+        )?;
+        let y: Vec<f32> = r
+            .clone()
+            .zip(next_q)
+            .map(|(i, q)| b.rewards[i] + nets.gamma * (1.0 - b.done[i]) * q)
+            .collect();
+        // Critic: minimise mean (Q(s, a) - y)^2.
+        let q = nets.critic.forward(
+            obs,
+            rows(&b.actions, ad, r),
+            phases,
+            &mut self.critic,
+            Par::Seq,
+        )?;
+        self.loss = q
+            .iter()
+            .zip(&y)
+            .map(|(q, y)| (q - y) * (q - y))
+            .sum::<f32>()
+            * nets.scale;
+        let d_q: Vec<f32> = q
+            .iter()
+            .zip(&y)
+            .map(|(q, y)| 2.0 * (q - y) * nets.scale)
+            .collect();
+        self.body_grads.clear();
+        self.body_grads.resize(nets.critic.body.params().len(), 0.0);
+        self.head_grads.clear();
+        self.head_grads.resize(nets.critic.head.params().len(), 0.0);
+        let grads = Some((
+            self.body_grads.as_mut_slice(),
+            self.head_grads.as_mut_slice(),
+        ));
+        nets.critic
+            .backward(&mut self.critic, &d_q, grads, None, Par::Seq);
+        Ok(())
+    }
+
+    /// The actor's gradients on rows `r`: ascend Q(s, mu(s)); only the action gradient flows
+    /// back from the critic.
+    fn actor_step(&mut self, nets: &Nets<'_>, b: &Transitions, r: &Range<usize>) -> Result<()> {
+        let od = nets.actor.observation_dim();
+        let (obs, phases) = (rows(&b.obs, od, r), &b.phases[r.clone()]);
+        self.actions.clear();
+        self.actions.extend_from_slice(nets.actor.forward(
+            obs,
+            phases,
+            r.len(),
+            &mut self.actor,
+            Par::Seq,
+        )?);
+        nets.critic
+            .forward(obs, &self.actions, phases, &mut self.critic, Par::Seq)?;
+        let d_q = vec![-nets.scale; r.len()];
+        nets.critic.backward(
+            &mut self.critic,
+            &d_q,
+            None,
+            Some(&mut self.d_actions),
+            Par::Seq,
+        );
+        self.actor_grads.clear();
+        self.actor_grads.resize(nets.actor.params().len(), 0.0);
+        nets.actor.backward(
+            &mut self.actor,
+            &self.d_actions,
+            Some(&mut self.actor_grads),
+            None,
+            Par::Seq,
+        );
+        Ok(())
+    }
+}
+
+/// Runs `work` on every shard with its rows, in parallel when there is more than one.
+fn each_shard(
+    shards: &mut [Shard],
+    n: usize,
+    work: impl Fn(&mut Shard, &Range<usize>) -> Result<()> + Sync,
+) -> Result<()> {
+    let count = shards.len();
+    let range = |i: usize| i * n / count..(i + 1) * n / count;
+    if count == 1 {
+        return work(&mut shards[0], &range(0));
+    }
+    shards
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, s)| work(s, &range(i)))
+        .collect()
+}
+
+/// Adds every shard's `field` into the first shard's, in shard order (so the sum is the same on
+/// every run with this shard count).
+fn reduce(shards: &mut [Shard], field: fn(&mut Shard) -> &mut Vec<f32>) {
+    if let Some((first, rest)) = shards.split_first_mut() {
+        let total = field(first);
+        for s in rest {
+            for (t, &g) in total.iter_mut().zip(field(s).iter()) {
+                *t += g;
+            }
+        }
+    }
+}
+
+/// DDPG's four networks and their optimisers.
+///
+/// An update with `Par::Rayon(t)` splits the batch into `t` shards that run their forward and
+/// backward passes on separate threads (each with single-threaded GEMMs: faer's own parallel
+/// GEMM does not pay at these sizes), then sums the shard gradients in shard order. Results are
+/// therefore bit-identical for the same seed and thread count.
 #[derive(Debug)]
 pub struct Ddpg {
     /// Hyperparameters.
@@ -135,39 +345,61 @@ pub struct Ddpg {
     actor_opt: Adam<f32>,
     critic_body_opt: Adam<f32>,
     critic_head_opt: Adam<f32>,
-    actor_grads: Vec<f32>,
-    critic_body_grads: Vec<f32>,
-    critic_head_grads: Vec<f32>,
-    actor_cache: MlpCache<f32>,
-    critic_cache: CriticCache,
+    shards: Vec<Shard>,
 }
 
-fn soft_update(target: &mut [f32], online: &[f32], tau: f32) {
-    for (t, &o) in target.iter_mut().zip(online) {
-        *t += tau * (o - *t);
+/// `target += tau (online - target)`, elementwise (so splitting it over threads changes nothing).
+fn soft_update(target: &mut [f32], online: &[f32], tau: f32, threads: usize) {
+    let chunk = target.len().div_ceil(threads.max(1)).max(1);
+    let part = |(t, o): (&mut [f32], &[f32])| {
+        for (t, &o) in t.iter_mut().zip(o) {
+            *t += tau * (o - *t);
+        }
+    };
+    if threads <= 1 {
+        part((target, online));
+    } else {
+        target
+            .par_chunks_mut(chunk)
+            .zip(online.par_chunks(chunk))
+            .for_each(part);
+    }
+}
+
+fn threads_of(par: Par) -> usize {
+    match par {
+        Par::Seq => 1,
+        Par::Rayon(n) => n.get(),
     }
 }
 
 impl Ddpg {
     /// Fresh networks for `obs`-dimensional observations and `act`-dimensional actions.
-    pub fn new(variant: Variant, obs: usize, act: usize, config: DdpgConfig, rng: &mut impl Rng) -> Result<Self> {
+    pub fn new(
+        variant: Variant,
+        obs: usize,
+        act: usize,
+        config: DdpgConfig,
+        rng: &mut impl Rng,
+    ) -> Result<Self> {
         let [h0, h1] = config.hidden;
-        let actor = Mlp::new(variant, &[obs, h0, h1, act], &[Activation::Relu, Activation::Relu, Activation::Tanh], rng)?;
+        let actor = Mlp::new(
+            variant,
+            &[obs, h0, h1, act],
+            &[Activation::Relu, Activation::Relu, Activation::Tanh],
+            rng,
+        )?;
         let critic = Critic::new(variant, obs, act, config.hidden, rng)?;
         Ok(Ddpg {
             actor_opt: Adam::new(actor.params().len(), config.actor_lr),
             critic_body_opt: Adam::new(critic.body.params().len(), config.critic_lr),
             critic_head_opt: Adam::new(critic.head.params().len(), config.critic_lr),
-            actor_grads: vec![0.0; actor.params().len()],
-            critic_body_grads: vec![0.0; critic.body.params().len()],
-            critic_head_grads: vec![0.0; critic.head.params().len()],
             actor_target: actor.clone(),
             critic_target: critic.clone(),
             actor,
             critic,
             config,
-            actor_cache: MlpCache::default(),
-            critic_cache: CriticCache::default(),
+            shards: Vec::new(),
         })
     }
 
@@ -179,37 +411,62 @@ impl Ddpg {
     /// One learning step on `batch`; returns the critic's mean squared TD error before the step.
     pub fn update(&mut self, batch: &Transitions, par: Par) -> Result<f32> {
         let n = batch.len();
-        let scale = 1.0 / n as f32;
-        // Targets: y = r + gamma (1 - done) Q'(s', mu'(s')).
-        let next_a = self.actor_target.forward(&batch.next_obs, &batch.next_phases, n, &mut self.actor_cache, par)?.to_vec();
-        let next_q = self.critic_target.forward(&batch.next_obs, &next_a, &batch.next_phases, &mut self.critic_cache, par)?;
-        let y: Vec<f32> = (0..n).map(|i| batch.rewards[i] + self.config.gamma * (1.0 - batch.done[i]) * next_q[i]).collect();
+        let threads = threads_of(par).clamp(1, n.max(1));
+        self.shards.resize_with(threads, Shard::default);
+        let (gamma, scale) = (self.config.gamma, 1.0 / n as f32);
+        let nets = Nets {
+            actor: &self.actor,
+            actor_target: &self.actor_target,
+            critic: &self.critic,
+            critic_target: &self.critic_target,
+            gamma,
+            scale,
+        };
+        each_shard(&mut self.shards, n, |s, r| s.critic_step(&nets, batch, r))?;
+        let loss = self.shards.iter().map(|s| s.loss).sum();
+        reduce(&mut self.shards, |s| &mut s.body_grads);
+        reduce(&mut self.shards, |s| &mut s.head_grads);
+        let first = &self.shards[0];
+        self.critic_body_opt
+            .step(self.critic.body.params_mut(), &first.body_grads, threads);
+        self.critic_head_opt
+            .step(self.critic.head.params_mut(), &first.head_grads, threads);
 
-        // Critic: minimise mean (Q(s, a) - y)^2.
-        let q = self.critic.forward(&batch.obs, &batch.actions, &batch.phases, &mut self.critic_cache, par)?;
-        let loss = q.iter().zip(&y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() * scale;
-        let d_q: Vec<f32> = q.iter().zip(&y).map(|(q, y)| 2.0 * (q - y) * scale).collect();
-        self.critic_body_grads.fill(0.0);
-        self.critic_head_grads.fill(0.0);
-        let grads = Some((self.critic_body_grads.as_mut_slice(), self.critic_head_grads.as_mut_slice()));
-        self.critic.backward(&mut self.critic_cache, &d_q, grads, None, par);
-        self.critic_body_opt.step(self.critic.body.params_mut(), &self.critic_body_grads);
-        self.critic_head_opt.step(self.critic.head.params_mut(), &self.critic_head_grads);
-
-        // Actor: ascend Q(s, mu(s)); only the action gradient flows back from the critic.
-        let a = self.actor.forward(&batch.obs, &batch.phases, n, &mut self.actor_cache, par)?.to_vec();
-        self.critic.forward(&batch.obs, &a, &batch.phases, &mut self.critic_cache, par)?;
-        let d_q = vec![-scale; n];
-        let mut d_a = Vec::new();
-        self.critic.backward(&mut self.critic_cache, &d_q, None, Some(&mut d_a), par);
-        self.actor_grads.fill(0.0);
-        self.actor.backward(&mut self.actor_cache, &d_a, Some(&mut self.actor_grads), None, par);
-        self.actor_opt.step(self.actor.params_mut(), &self.actor_grads);
+        let nets = Nets {
+            actor: &self.actor,
+            actor_target: &self.actor_target,
+            critic: &self.critic,
+            critic_target: &self.critic_target,
+            gamma,
+            scale,
+        };
+        each_shard(&mut self.shards, n, |s, r| s.actor_step(&nets, batch, r))?;
+        reduce(&mut self.shards, |s| &mut s.actor_grads);
+        self.actor_opt.step(
+            self.actor.params_mut(),
+            &self.shards[0].actor_grads,
+            threads,
+        );
 
         let tau = self.config.tau;
-        soft_update(self.actor_target.params_mut(), self.actor.params(), tau);
-        soft_update(self.critic_target.body.params_mut(), self.critic.body.params(), tau);
-        soft_update(self.critic_target.head.params_mut(), self.critic.head.params(), tau);
+        soft_update(
+            self.actor_target.params_mut(),
+            self.actor.params(),
+            tau,
+            threads,
+        );
+        soft_update(
+            self.critic_target.body.params_mut(),
+            self.critic.body.params(),
+            tau,
+            threads,
+        );
+        soft_update(
+            self.critic_target.head.params_mut(),
+            self.critic.head.params(),
+            tau,
+            threads,
+        );
         Ok(loss)
     }
 }
@@ -220,29 +477,110 @@ mod tests {
     use rand::SeedableRng;
     use rand::rngs::Xoshiro256PlusPlus;
 
-    /// On a fixed batch with terminal transitions (y = r), the critic's error falls.
+    fn batch(n: usize) -> Transitions {
+        let obs: Vec<f32> = (0..n * 3).map(|i| ((i * 7) % 11) as f32 / 11.0).collect();
+        let actions: Vec<f32> = (0..n * 2)
+            .map(|i| ((i * 5) % 9) as f32 / 9.0 - 0.5)
+            .collect();
+        Transitions {
+            rewards: (0..n).map(|i| obs[3 * i] - 0.5 * actions[2 * i]).collect(),
+            obs,
+            actions,
+            next_obs: vec![0.0; n * 3],
+            done: vec![1.0; n],
+            phases: (0..n).map(|i| i as f32 * 0.2).collect(),
+            next_phases: vec![0.0; n],
+        }
+    }
+
+    /// On a fixed batch of terminal transitions (y = r, a smooth function of state and action),
+    /// the critic's error falls, with one thread and with two shards.
     #[test]
     fn critic_fits_a_fixed_batch() {
         for variant in [Variant::NoPhase, Variant::Functioned { control_points: 4 }] {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-            let config = DdpgConfig { hidden: [32, 16], ..DdpgConfig::default() };
-            let mut d = Ddpg::new(variant, 3, 2, config, &mut rng).unwrap();
-            let n = 32;
-            let batch = Transitions {
-                obs: (0..n * 3).map(|i| ((i * 7) % 11) as f32 / 11.0).collect(),
-                actions: (0..n * 2).map(|i| ((i * 5) % 9) as f32 / 9.0 - 0.5).collect(),
-                rewards: (0..n).map(|i| (i as f32 * 0.3).sin()).collect(),
-                next_obs: vec![0.0; n * 3],
-                done: vec![1.0; n],
-                phases: (0..n).map(|i| i as f32 * 0.2).collect(),
-                next_phases: vec![0.0; n],
-            };
-            let first = d.update(&batch, Par::Seq).unwrap();
-            let mut last = first;
-            for _ in 0..300 {
-                last = d.update(&batch, Par::Seq).unwrap();
+            for par in [Par::Seq, Par::rayon(2)] {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+                let config = DdpgConfig {
+                    hidden: [32, 16],
+                    ..DdpgConfig::default()
+                };
+                let mut d = Ddpg::new(variant, 3, 2, config, &mut rng).unwrap();
+                let b = batch(32);
+                let first = d.update(&b, par).unwrap();
+                let mut last = first;
+                for _ in 0..300 {
+                    last = d.update(&b, par).unwrap();
+                }
+                assert!(
+                    last < 0.1 * first,
+                    "{variant:?} {par:?}: critic error {first} -> {last}"
+                );
             }
-            assert!(last < 0.2 * first, "{variant:?}: critic error {first} -> {last}");
         }
+    }
+
+    /// The critic's gradient with respect to the action (what the actor step follows) against
+    /// central finite differences of the critic's output.
+    #[test]
+    fn critic_action_gradient_matches_finite_differences() {
+        for variant in [
+            Variant::NoPhase,
+            Variant::InputSinCos,
+            Variant::Functioned { control_points: 4 },
+        ] {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+            let critic = Critic::new(variant, 3, 2, [24, 12], &mut rng).unwrap();
+            let b = batch(6);
+            let mut cache = CriticCache::default();
+            critic
+                .forward(&b.obs, &b.actions, &b.phases, &mut cache, Par::Seq)
+                .unwrap();
+            let mut d_a = Vec::new();
+            critic.backward(&mut cache, &[1.0; 6], None, Some(&mut d_a), Par::Seq);
+            let eps = 1e-3f32;
+            for j in 0..b.actions.len() {
+                let q_at = |delta: f32| {
+                    let mut a = b.actions.clone();
+                    a[j] += delta;
+                    let mut c = CriticCache::default();
+                    critic
+                        .forward(&b.obs, &a, &b.phases, &mut c, Par::Seq)
+                        .unwrap()[j / 2]
+                };
+                let numeric = (q_at(eps) - q_at(-eps)) / (2.0 * eps);
+                assert!(
+                    (numeric - d_a[j]).abs() <= 1e-2 * numeric.abs().max(0.1),
+                    "{variant:?} action {j}: {} vs {numeric}",
+                    d_a[j]
+                );
+            }
+        }
+    }
+
+    /// The same seed and thread count give bit-identical networks.
+    #[test]
+    fn updates_are_deterministic() {
+        let run = |par| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+            let config = DdpgConfig {
+                hidden: [16, 8],
+                ..DdpgConfig::default()
+            };
+            let mut d = Ddpg::new(
+                Variant::Functioned { control_points: 4 },
+                3,
+                2,
+                config,
+                &mut rng,
+            )
+            .unwrap();
+            let b = batch(16);
+            for _ in 0..20 {
+                d.update(&b, par).unwrap();
+            }
+            d.actor().params().to_vec()
+        };
+        assert_eq!(run(Par::Seq), run(Par::Seq));
+        assert_eq!(run(Par::rayon(2)), run(Par::rayon(2)));
     }
 }

@@ -37,24 +37,56 @@ impl<T: Scalar> Adam<T> {
         self.t
     }
 
-    /// One update of `params` along `-grads`, bias-corrected as in the paper.
-    pub fn step(&mut self, params: &mut [T], grads: &[T]) {
+    /// One update of `params` along `-grads`, bias-corrected as in the paper. Elementwise, so
+    /// spreading it over `threads` threads gives the same bits as one.
+    pub fn step(&mut self, params: &mut [T], grads: &[T], threads: usize) {
+        use rayon::prelude::*;
         self.t += 1;
         let t = self.t as i32;
-        let (b1, b2) = (T::from_f64(self.beta1), T::from_f64(self.beta2));
-        let (one_b1, one_b2) = (T::from_f64(1.0 - self.beta1), T::from_f64(1.0 - self.beta2));
-        let step = T::from_f64(self.lr / (1.0 - self.beta1.powi(t)));
-        let v_scale = T::from_f64(1.0 / (1.0 - self.beta2.powi(t)));
-        let eps = T::from_f64(self.eps);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            *m = b1 * *m + one_b1 * g;
-            *v = b2 * *v + one_b2 * g * g;
-            *p -= step * *m / ((*v * v_scale).sqrt() + eps);
+        let c = AdamStep {
+            b1: T::from_f64(self.beta1),
+            b2: T::from_f64(self.beta2),
+            one_b1: T::from_f64(1.0 - self.beta1),
+            one_b2: T::from_f64(1.0 - self.beta2),
+            step: T::from_f64(self.lr / (1.0 - self.beta1.powi(t))),
+            v_scale: T::from_f64(1.0 / (1.0 - self.beta2.powi(t))),
+            eps: T::from_f64(self.eps),
+        };
+        if threads <= 1 {
+            c.apply(params, grads, &mut self.m, &mut self.v);
+            return;
+        }
+        let chunk = params.len().div_ceil(threads).max(1);
+        params
+            .par_chunks_mut(chunk)
+            .zip(grads.par_chunks(chunk))
+            .zip(
+                self.m
+                    .par_chunks_mut(chunk)
+                    .zip(self.v.par_chunks_mut(chunk)),
+            )
+            .for_each(|((p, g), (m, v))| c.apply(p, g, m, v));
+    }
+}
+
+/// The constants of one Adam step.
+#[derive(Clone, Copy)]
+struct AdamStep<T> {
+    b1: T,
+    b2: T,
+    one_b1: T,
+    one_b2: T,
+    step: T,
+    v_scale: T,
+    eps: T,
+}
+
+impl<T: Scalar> AdamStep<T> {
+    fn apply(&self, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+            *m = self.b1 * *m + self.one_b1 * g;
+            *v = self.b2 * *v + self.one_b2 * g * g;
+            *p -= self.step * *m / ((*v * self.v_scale).sqrt() + self.eps);
         }
     }
 }

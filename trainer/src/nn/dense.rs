@@ -124,18 +124,34 @@ impl DenseShape {
                 let width = self.control_points * out;
                 z.resize(batch * width, T::from_f32(0.0));
                 gemm::nt(z, x, w, batch, width, self.inputs, false, par);
-                for ((zs, ys), cps) in z.chunks_exact(width).zip(y.chunks_exact_mut(out)).zip(samples) {
+                for ((zs, ys), cps) in z
+                    .chunks_exact(width)
+                    .zip(y.chunks_exact_mut(out))
+                    .zip(samples)
+                {
                     let block = |v: &[T], n: usize| -> (usize, usize) {
                         let at = usize::from(cps.indices[n]) * out;
                         debug_assert!(at + out <= v.len());
                         (at, at + out)
                     };
-                    let r: [(usize, usize); 4] = [block(zs, 0), block(zs, 1), block(zs, 2), block(zs, 3)];
-                    let (z0, z1, z2, z3) = (&zs[r[0].0..r[0].1], &zs[r[1].0..r[1].1], &zs[r[2].0..r[2].1], &zs[r[3].0..r[3].1]);
-                    let (b0, b1, b2, b3) = (&b[r[0].0..r[0].1], &b[r[1].0..r[1].1], &b[r[2].0..r[2].1], &b[r[3].0..r[3].1]);
+                    let r: [(usize, usize); 4] =
+                        [block(zs, 0), block(zs, 1), block(zs, 2), block(zs, 3)];
+                    let (z0, z1, z2, z3) = (
+                        &zs[r[0].0..r[0].1],
+                        &zs[r[1].0..r[1].1],
+                        &zs[r[2].0..r[2].1],
+                        &zs[r[3].0..r[3].1],
+                    );
+                    let (b0, b1, b2, b3) = (
+                        &b[r[0].0..r[0].1],
+                        &b[r[1].0..r[1].1],
+                        &b[r[2].0..r[2].1],
+                        &b[r[3].0..r[3].1],
+                    );
                     let [c0, c1, c2, c3] = cps.weights.map(T::from_f32);
                     for o in 0..out {
-                        ys[o] = ((c0 * (z0[o] + b0[o]) + c1 * (z1[o] + b1[o])) + c2 * (z2[o] + b2[o]))
+                        ys[o] = ((c0 * (z0[o] + b0[o]) + c1 * (z1[o] + b1[o]))
+                            + c2 * (z2[o] + b2[o]))
                             + c3 * (z3[o] + b3[o]);
                     }
                     activate_all(self.activation, ys);
@@ -182,7 +198,11 @@ impl DenseShape {
                 // Every block of dz is written (the four selected ones scaled, the others
                 // zeroed), so the buffer needs no clearing first.
                 dz.resize(batch * width, T::from_f32(0.0));
-                for ((zs, ds), cps) in dz.chunks_exact_mut(width).zip(dy.chunks_exact(out)).zip(samples) {
+                for ((zs, ds), cps) in dz
+                    .chunks_exact_mut(width)
+                    .zip(dy.chunks_exact(out))
+                    .zip(samples)
+                {
                     for (j, zb) in zs.chunks_exact_mut(out).enumerate() {
                         match cps.indices.iter().position(|&i| usize::from(i) == j) {
                             Some(n) => {
@@ -191,7 +211,9 @@ impl DenseShape {
                                     *z = c * d;
                                 }
                                 if let Some((_, gb)) = grads.as_mut() {
-                                    for (g, &z) in gb[j * out..(j + 1) * out].iter_mut().zip(zb.iter()) {
+                                    for (g, &z) in
+                                        gb[j * out..(j + 1) * out].iter_mut().zip(zb.iter())
+                                    {
                                         *g += z;
                                     }
                                 }

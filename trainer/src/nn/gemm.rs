@@ -1,6 +1,7 @@
 //! Row-major GEMM wrappers over faer: every matrix here is a row-major slice.
 
-use std::cell::RefCell;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -30,36 +31,63 @@ pub struct GemmShape {
     pub k: usize,
 }
 
-thread_local! {
-    static RECORDING: RefCell<Option<Vec<GemmShape>>> = const { RefCell::new(None) };
-}
+static RECORDING: AtomicBool = AtomicBool::new(false);
+static RECORDED: Mutex<Vec<GemmShape>> = Mutex::new(Vec::new());
 
 fn note(kind: GemmKind, m: usize, n: usize, k: usize) {
-    RECORDING.with(|r| {
-        if let Some(v) = r.borrow_mut().as_mut() {
-            v.push(GemmShape { kind, m, n, k });
-        }
-    });
+    if RECORDING.load(Ordering::Relaxed)
+        && let Ok(mut v) = RECORDED.lock()
+    {
+        v.push(GemmShape { kind, m, n, k });
+    }
 }
 
-/// Runs `f` and returns the shapes of every GEMM it called on this thread, so a benchmark can
-/// time faer alone on exactly the same products.
+/// Runs `f` and returns the shapes of every GEMM it called (on any thread), so a benchmark can
+/// time faer alone on exactly the same products. Not for concurrent use.
 pub fn record_gemms<R>(f: impl FnOnce() -> R) -> (R, Vec<GemmShape>) {
-    RECORDING.with(|r| *r.borrow_mut() = Some(Vec::new()));
+    RECORDED.lock().map(|mut v| v.clear()).ok();
+    RECORDING.store(true, Ordering::SeqCst);
     let out = f();
-    let shapes = RECORDING.with(|r| r.borrow_mut().take()).unwrap_or_default();
+    RECORDING.store(false, Ordering::SeqCst);
+    let shapes = RECORDED
+        .lock()
+        .map(|mut v| std::mem::take(&mut *v))
+        .unwrap_or_default();
     (out, shapes)
 }
 
-/// Calls faer on `shapes` once, with buffers prepared by the caller (`bufs[i]` = `(c, a, b)`).
-pub fn replay_gemms(shapes: &[GemmShape], bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)], par: Par) {
-    for (s, (c, a, b)) in shapes.iter().zip(bufs) {
-        match s.kind {
-            GemmKind::Nt => nt(c, a, b, s.m, s.n, s.k, false, par),
-            GemmKind::Tn => tn(c, a, b, s.m, s.n, s.k, false, par),
-            GemmKind::Nn => nn(c, a, b, s.m, s.n, s.k, false, par),
-        }
+fn replay_one(s: &GemmShape, (c, a, b): &mut (Vec<f32>, Vec<f32>, Vec<f32>), par: Par) {
+    match s.kind {
+        GemmKind::Nt => nt(c, a, b, s.m, s.n, s.k, false, par),
+        GemmKind::Tn => tn(c, a, b, s.m, s.n, s.k, false, par),
+        GemmKind::Nn => nn(c, a, b, s.m, s.n, s.k, false, par),
     }
+}
+
+/// Calls faer on `shapes` once, with buffers prepared by the caller (`bufs[i]` = `(c, a, b)`).
+/// With `threads > 1` the calls are dealt round-robin to that many threads, each running its
+/// share sequentially, the way a sharded update runs them.
+pub fn replay_gemms(
+    shapes: &[GemmShape],
+    bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)],
+    threads: usize,
+) {
+    use rayon::prelude::*;
+    if threads <= 1 {
+        for (s, b) in shapes.iter().zip(bufs) {
+            replay_one(s, b, Par::Seq);
+        }
+        return;
+    }
+    let mut groups: Vec<Vec<_>> = (0..threads).map(|_| Vec::new()).collect();
+    for (i, pair) in shapes.iter().zip(bufs.iter_mut()).enumerate() {
+        groups[i % threads].push(pair);
+    }
+    groups.into_par_iter().for_each(|g| {
+        for (s, b) in g {
+            replay_one(s, b, Par::Seq);
+        }
+    });
 }
 
 /// `Par::Seq` for one thread, faer's rayon pool otherwise.
