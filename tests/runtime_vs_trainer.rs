@@ -19,12 +19,11 @@ fn argmax(v: &[f32]) -> usize {
     best
 }
 
-/// Largest difference between the two output vectors, relative to the largest output.
+/// Largest difference between the two output vectors, relative to the largest output. The scale
+/// is floored at 0.05: for outputs near zero (a tanh of a sum that nearly cancels) a relative
+/// error measures only f32 cancellation, so those are held to 5e-7 absolute instead.
 fn relative_error(a: &[f32], b: &[f32]) -> f32 {
-    let scale = b
-        .iter()
-        .fold(0.0f32, |m, v| m.max(v.abs()))
-        .max(f32::MIN_POSITIVE);
+    let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(0.05);
     a.iter()
         .zip(b)
         .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()))
@@ -86,12 +85,12 @@ fn grid_world_q_networks() {
 
 #[test]
 fn large_q_networks_with_normalisation() {
-    compare(&[17, 400, 300, 6], Head::QValues, true, 1000, 20);
+    compare(&[17, 400, 300, 6], Head::QValues, true, 2000, 20);
 }
 
 #[test]
 fn hopper_sized_actors() {
-    compare(&[11, 400, 300, 3], Head::Actor, true, 1000, 40);
+    compare(&[11, 400, 300, 3], Head::Actor, true, 2000, 40);
 }
 
 #[test]

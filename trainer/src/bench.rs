@@ -12,9 +12,24 @@ use crate::algos::ddpg::{Ddpg, DdpgConfig, Transitions};
 use crate::nn::{gemm_flops, par_from_threads, record_gemms, replay_gemms};
 use crate::{Error, Result};
 
+/// What `phaserl bench` measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchWhat {
+    /// One DDPG update (actor 400-300 and critic), against faer's GEMM rate.
+    Update,
+    /// DQN training on Freeway On-Ramp: environment steps per second with learning.
+    DqnTrain,
+}
+
 /// Flags of `phaserl bench`.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
+    /// The benchmark.
+    #[arg(long, value_enum, default_value = "update")]
+    what: BenchWhat,
+    /// dqn-train: environment steps per timed run.
+    #[arg(long, default_value_t = 20_000)]
+    steps: u64,
     /// Batch sizes.
     #[arg(long, value_delimiter = ',', default_value = "64,256")]
     batch: Vec<usize>,
@@ -142,8 +157,73 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
     })
 }
 
+#[derive(Debug, Serialize)]
+struct TrainRow {
+    variant: &'static str,
+    env: String,
+    steps: u64,
+    updates_per_step: u32,
+    steps_per_s: f64,
+}
+
+/// DQN training speed per variant: median over `rounds` fresh runs (after a warm-up run).
+fn dqn_train(a: &BenchArgs) -> Result<()> {
+    use crate::algos::dqn::DqnConfig;
+    use crate::experiments::run::{self, EnvSpec, RunSpec};
+    use crate::experiments::tables::VARIANTS;
+    let env = EnvSpec::Freeway {
+        setting: "8:8,pi:0".into(),
+    };
+    if !a.json {
+        println!(
+            "DQN training on {}, 8-8 network, {} steps per run, {} updates per step",
+            env.name(),
+            a.steps,
+            DqnConfig::default().updates_per_step
+        );
+        println!("{:>10} {:>14}", "variant", "env steps/s");
+    }
+    for variant in VARIANTS {
+        let spec = RunSpec {
+            env: env.clone(),
+            variant,
+            seed: 1,
+            dqn: DqnConfig {
+                steps: a.steps,
+                ..DqnConfig::default()
+            },
+            frames: 3,
+        };
+        let rate = median_rate(
+            a.rounds,
+            1,
+            || Ok(()),
+            |_| run::train(&spec, |_| {}).map(drop),
+        )? * a.steps as f64;
+        let row = TrainRow {
+            variant: variant.name(),
+            env: env.name(),
+            steps: a.steps,
+            updates_per_step: spec.dqn.updates_per_step,
+            steps_per_s: rate,
+        };
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
+            );
+        } else {
+            println!("{:>10} {:>14.0}", row.variant, row.steps_per_s);
+        }
+    }
+    Ok(())
+}
+
 /// Runs the benchmark and prints a table (or JSON lines).
 pub fn run(a: BenchArgs) -> Result<()> {
+    if a.what == BenchWhat::DqnTrain {
+        return dqn_train(&a);
+    }
     if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {
         return Err(Error::Usage(
             "--batch, --threads and --updates must be positive".into(),

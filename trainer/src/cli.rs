@@ -37,6 +37,15 @@ enum Command {
     Inspect(InspectArgs),
     /// Run a policy through the runtime on one observation and phase.
     Act(ActArgs),
+    /// Train a policy on a task and export it to OUT/policy.phrl, with a CSV log of every episode.
+    Train(TrainArgs),
+    /// Evaluate a policy greedily through the runtime (or a uniformly random policy).
+    Eval(EvalArgs),
+    /// Train and evaluate every cell of one of the paper's tables; write the table and curves.
+    Reproduce(ReproduceArgs),
+    /// The main job: train `phase` and `ip` DQN on Freeway briefly and compare them through the
+    /// runtime.
+    Demo(DemoArgs),
     /// Measure the trainer's DDPG update throughput against faer's GEMM rate on the same shapes.
     Bench(crate::bench::BenchArgs),
 }
@@ -72,6 +81,15 @@ impl From<ActivationArg> for Activation {
             ActivationArg::Tanh => Activation::Tanh,
         }
     }
+}
+
+/// A grid cell written `x,y`.
+fn parse_cell(s: &str) -> std::result::Result<(i32, i32), String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected x,y, got {s:?}"))?;
+    let int = |v: &str| v.trim().parse::<i32>().map_err(|e| format!("{v:?}: {e}"));
+    Ok((int(x)?, int(y)?))
 }
 
 /// The phase variant a command-line choice and `k` stand for.
@@ -121,6 +139,211 @@ struct InitArgs {
     out: PathBuf,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum EnvArg {
+    /// Freeway On-Ramp (cyclic reward); see --setting.
+    Freeway,
+    /// Flying with Wind (cyclic dynamics); see --p-wind and --directions.
+    Wind,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum AlgoArg {
+    /// DQN (Mnih et al. 2015).
+    Dqn,
+}
+
+/// The task a command runs on.
+#[derive(clap::Args, Debug, Clone)]
+struct EnvArgs {
+    /// The task.
+    #[arg(long, value_enum)]
+    env: EnvArg,
+    /// Freeway reward setting omega1:omega2,phi1:phi2.
+    #[arg(long, default_value = "8:8,pi:0")]
+    setting: String,
+    /// Flying with Wind: probability that the wind pushes.
+    #[arg(long, default_value_t = 0.6)]
+    p_wind: f32,
+    /// Flying with Wind: number of wind directions.
+    #[arg(long, default_value_t = 8)]
+    directions: u32,
+}
+
+impl EnvArgs {
+    fn spec(&self) -> Result<crate::experiments::run::EnvSpec> {
+        use crate::experiments::run::EnvSpec;
+        Ok(match self.env {
+            EnvArg::Freeway => {
+                crate::envs::FreewaySetting::parse(&self.setting)?;
+                EnvSpec::Freeway {
+                    setting: self.setting.clone(),
+                }
+            }
+            EnvArg::Wind => EnvSpec::Wind {
+                p_wind: self.p_wind,
+                directions: self.directions,
+            },
+        })
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    #[command(flatten)]
+    task: EnvArgs,
+    /// The learning algorithm.
+    #[arg(long, value_enum, default_value = "dqn")]
+    algo: AlgoArg,
+    /// How the phase enters the network.
+    #[arg(long, value_enum, default_value = "phase")]
+    variant: VariantArg,
+    /// Control points of a `phase` network.
+    #[arg(long, default_value_t = 4)]
+    k: usize,
+    /// Seed of everything random in the run.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Environment steps (default: the paper's 50,000).
+    #[arg(long)]
+    steps: Option<u64>,
+    #[command(flatten)]
+    dqn: DqnArgs,
+    /// Folder for log.csv and policy.phrl.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Continue from OUT/checkpoint.bin (same flags as the run that wrote it).
+    #[arg(long)]
+    resume: bool,
+    /// Steps between checkpoints written to OUT/checkpoint.bin.
+    #[arg(long, default_value_t = 10_000)]
+    checkpoint_every: u64,
+}
+
+/// DQN's hyperparameters; each defaults to `DqnConfig::default()`.
+#[derive(clap::Args, Debug, Default)]
+struct DqnArgs {
+    /// Adam learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Discount.
+    #[arg(long)]
+    gamma: Option<f32>,
+    /// Minibatch size.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Steps between target-network copies.
+    #[arg(long)]
+    target_period: Option<u64>,
+    /// Steps over which epsilon decays to its final value.
+    #[arg(long)]
+    epsilon_decay: Option<u64>,
+    /// Final exploration rate.
+    #[arg(long)]
+    epsilon_end: Option<f32>,
+    /// Steps of exploration before learning starts.
+    #[arg(long)]
+    learning_starts: Option<u64>,
+    /// Gradient updates per environment step.
+    #[arg(long)]
+    updates_per_step: Option<u32>,
+    /// Huber loss (delta 1) instead of the paper's squared error.
+    #[arg(long)]
+    huber: bool,
+}
+
+impl DqnArgs {
+    fn apply(&self, c: &mut crate::algos::dqn::DqnConfig) {
+        c.lr = self.lr.unwrap_or(c.lr);
+        c.gamma = self.gamma.unwrap_or(c.gamma);
+        c.batch = self.batch.unwrap_or(c.batch);
+        c.target_period = self.target_period.unwrap_or(c.target_period);
+        c.epsilon_decay = self.epsilon_decay.unwrap_or(c.epsilon_decay);
+        c.epsilon_end = self.epsilon_end.unwrap_or(c.epsilon_end);
+        c.learning_starts = self.learning_starts.unwrap_or(c.learning_starts);
+        c.updates_per_step = self.updates_per_step.unwrap_or(c.updates_per_step);
+        c.huber |= self.huber;
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct EvalArgs {
+    /// The policy file (omit with --random).
+    policy: Option<PathBuf>,
+    #[command(flatten)]
+    task: EnvArgs,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 1000)]
+    episodes: usize,
+    /// Start cell x,y (the paper's evaluation start is 5,0); random free cells if omitted.
+    #[arg(long, value_parser = parse_cell)]
+    start: Option<(i32, i32)>,
+    /// Evaluate a uniformly random policy instead.
+    #[arg(long)]
+    random: bool,
+    /// Seed of the evaluation environment (and of the random policy).
+    #[arg(long, default_value_t = 12345)]
+    seed: u64,
+    /// Print one JSON line.
+    #[arg(long)]
+    json: bool,
+    /// Also write the JSON line to this file (atomically).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum TableArg {
+    /// Freeway On-Ramp (the paper's Table 1).
+    Table1,
+    /// Flying with Wind (the paper's Table 2).
+    Table2,
+}
+
+#[derive(clap::Args, Debug)]
+struct ReproduceArgs {
+    /// Which table.
+    #[arg(value_enum)]
+    table: TableArg,
+    /// A reduced sweep (2 seeds, 5,000 steps, 100 evaluation episodes) for smoke tests.
+    #[arg(long)]
+    quick: bool,
+    /// Seeds per cell (default 5; 2 with --quick).
+    #[arg(long)]
+    seeds: Option<u64>,
+    /// Print every run as one shell command per line instead of running them.
+    #[arg(long, conflicts_with = "collect")]
+    plan: bool,
+    /// Build the table from the finished run folders under DIR instead of running anything.
+    #[arg(long, value_name = "DIR")]
+    collect: Option<PathBuf>,
+    /// Folder for the runs (default runs/TABLE, or runs/TABLE-quick).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Folder for TABLE.md and the curve PNGs (default results, or the runs folder with --quick).
+    #[arg(long)]
+    results: Option<PathBuf>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(clap::Args, Debug)]
+struct DemoArgs {
+    /// Training steps per policy.
+    #[arg(long, default_value_t = 50_000)]
+    steps: u64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder for the two runs.
+    #[arg(long, default_value = "runs/demo")]
+    out: PathBuf,
+}
+
 #[derive(clap::Args, Debug)]
 struct InspectArgs {
     /// The policy file.
@@ -159,7 +382,11 @@ where
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
         Err(e) if e.use_stderr() => {
-            return Err(Error::Usage(e.render().to_string().trim_end().to_owned()));
+            // clap's message starts with its own "error: "; main adds one.
+            let text = e.render().to_string();
+            return Err(Error::Usage(
+                text.trim_start_matches("error: ").trim_end().to_owned(),
+            ));
         }
         Err(e) => {
             print!("{}", e.render());
@@ -170,6 +397,10 @@ where
         Command::Init(a) => init(a),
         Command::Inspect(a) => inspect(a),
         Command::Act(a) => act(a),
+        Command::Train(a) => train(a),
+        Command::Eval(a) => eval(a),
+        Command::Reproduce(a) => reproduce(a),
+        Command::Demo(a) => demo(a),
         Command::Bench(a) => crate::bench::run(a),
     }
 }
@@ -436,5 +667,287 @@ fn act(a: ActArgs) -> Result<()> {
             ActionJson::Continuous(v) => println!("action: {v:?}"),
         }
     }
+    Ok(())
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    use crate::experiments::run::{self, RunSpec};
+    let AlgoArg::Dqn = a.algo;
+    let mut dqn = crate::algos::dqn::DqnConfig::default();
+    if let Some(steps) = a.steps {
+        dqn.steps = steps;
+    }
+    a.dqn.apply(&mut dqn);
+    let spec = RunSpec {
+        env: a.task.spec()?,
+        variant: variant_of(a.variant, a.k)?,
+        seed: a.seed,
+        dqn,
+        frames: 3,
+    };
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(spec.dqn.steps)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
+            .map_err(|e| Error::Usage(e.to_string()))?,
+    );
+    let mut recent = std::collections::VecDeque::new();
+    let ck = run::Checkpointing {
+        dir: &a.out,
+        every: a.checkpoint_every,
+        resume: a.resume,
+    };
+    let out = run::train_checkpointed(&spec, Some(ck), |e| {
+        recent.push_back(e.ret);
+        if recent.len() > 100 {
+            recent.pop_front();
+        }
+        bar.set_position(e.env_step);
+        let mean = recent.iter().sum::<f32>() / recent.len() as f32;
+        bar.set_message(format!(
+            "{} episodes, mean return (last 100) {mean:.1}",
+            e.index + 1
+        ));
+    })?;
+    bar.finish();
+    run::write(&a.out, &out)?;
+    println!(
+        "wrote {} ({} episodes) and {}",
+        a.out.join("log.csv").display(),
+        out.episodes.len(),
+        a.out.join("policy.phrl").display()
+    );
+    Ok(())
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    use crate::experiments::eval::evaluate;
+    let start = a.start;
+    let spec = a.task.spec()?;
+    let bytes = match (&a.policy, a.random) {
+        (Some(p), false) => Some(policy_file::read(p)?),
+        (None, true) => None,
+        (Some(_), true) => {
+            return Err(Error::Usage(
+                "give a policy file or --random, not both".into(),
+            ));
+        }
+        (None, false) => return Err(Error::Usage("give a policy file, or --random".into())),
+    };
+    let policy = bytes.as_deref().map(Policy::from_bytes).transpose()?;
+    let frames = policy.as_ref().map_or(1, |p| {
+        (p.network().observation_dim() / crate::experiments::run::GRID_FRAME).max(1)
+    });
+    let mut env = spec.build(start, a.seed, frames)?;
+    let stats = evaluate(&mut env, policy.as_ref(), a.episodes, a.seed)?;
+    let name = a
+        .policy
+        .as_ref()
+        .map_or("random".to_owned(), |p| p.display().to_string());
+    let record = crate::experiments::tables::EvalRecord::new(&name, &spec, &stats);
+    let line = serde_json::to_string(&record).map_err(|e| Error::Usage(e.to_string()))?;
+    if let Some(out) = &a.out {
+        policy_file::write_atomic(out, line.as_bytes())?;
+    }
+    if a.json {
+        println!("{line}");
+    } else {
+        println!(
+            "{name} on {} over {} episodes:",
+            spec.name(),
+            stats.episodes
+        );
+        println!(
+            "  steps  {:.1} +- {:.1}",
+            stats.steps.mean, stats.steps.ci95
+        );
+        println!("  return {:.1} +- {:.1}", stats.ret.mean, stats.ret.ci95);
+    }
+    Ok(())
+}
+
+/// The machine a table was made on, for its header.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!("{cores} cores, {cpu}")
+}
+
+fn reproduce(a: ReproduceArgs) -> Result<()> {
+    use crate::experiments::{plot, tables};
+    let table = match a.table {
+        TableArg::Table1 => tables::Table::One,
+        TableArg::Table2 => tables::Table::Two,
+    };
+    let mut size = if a.quick {
+        tables::SweepSize::QUICK
+    } else {
+        tables::SweepSize::FULL
+    };
+    size.seeds = a.seeds.unwrap_or(size.seeds);
+    let runs = table.plan(size);
+    let suffix = if a.quick { "-quick" } else { "" };
+    let dir = a
+        .collect
+        .clone()
+        .or(a.out.clone())
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}{suffix}", table.name())));
+    if a.plan {
+        let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
+        for r in &runs {
+            println!("{}", tables::command_line(&exe, &dir, r, size.episodes));
+        }
+        return Ok(());
+    }
+    let start = std::time::Instant::now();
+    if a.collect.is_none() {
+        let threads = a
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let bar = indicatif::ProgressBar::new(runs.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+            )
+            .map_err(|e| Error::Usage(e.to_string()))?,
+        );
+        tables::execute_all(&dir, &runs, size.episodes, threads, |_| bar.inc(1))?;
+        bar.finish();
+    }
+    let finished = tables::collect(&dir, &runs)?;
+    let results = a.results.clone().unwrap_or_else(|| {
+        if a.quick {
+            dir.clone()
+        } else {
+            PathBuf::from("results")
+        }
+    });
+    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
+        path: results.display().to_string(),
+        source,
+    })?;
+    let command: Vec<String> = std::env::args().skip(1).collect();
+    let mut header = format!(
+        "Made by `phaserl {}` on {} ({}), {}; runs in `{}`.",
+        command.join(" "),
+        machine(),
+        if a.collect.is_some() {
+            "collected from finished runs".to_owned()
+        } else {
+            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
+        },
+        format_date(),
+        dir.display(),
+    );
+    let mut curves_md = String::from("\n## Learning curves\n\n");
+    for (row, env) in table.rows().iter().enumerate() {
+        let png = format!("{}_row{row}.png", table.name());
+        let per_variant: Vec<(String, Vec<Vec<f64>>)> = tables::VARIANTS
+            .iter()
+            .map(|&v| {
+                let seeds = finished
+                    .iter()
+                    .filter(|f| f.planned.row == row && f.planned.spec.variant == v)
+                    .map(|f| f.returns.clone())
+                    .collect();
+                (v.name().to_owned(), seeds)
+            })
+            .collect();
+        plot::learning_curves(&results.join(&png), &env.name(), &per_variant)?;
+        curves_md.push_str(&format!("![{}]({png})\n", env.name()));
+    }
+    header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
+    let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
+    let path = results.join(format!("{}.md", table.name()));
+    policy_file::write_atomic(&path, md.as_bytes())?;
+    print!("{md}");
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Today's date (UTC) as YYYY-MM-DD, from the system clock.
+fn format_date() -> String {
+    let days = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() / 86_400) as i64;
+    // Civil-from-days (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    use crate::experiments::run::{self, EnvSpec, RunSpec};
+    use crate::experiments::tables::evaluate_policy;
+    let env = EnvSpec::Freeway {
+        setting: "8:8,pi:0".into(),
+    };
+    println!(
+        "Freeway On-Ramp R 8:8,pi:0: training DQN for {} steps per variant (seed {}), then 1000 greedy episodes from (5, 0) through the runtime",
+        a.steps, a.seed
+    );
+    let mut rows = Vec::new();
+    for (variant, name) in [
+        (Variant::Functioned { control_points: 4 }, "phase"),
+        (Variant::InputPhase, "ip"),
+    ] {
+        let dqn = crate::algos::dqn::DqnConfig {
+            steps: a.steps,
+            ..Default::default()
+        };
+        let spec = RunSpec {
+            env: env.clone(),
+            variant,
+            seed: a.seed,
+            dqn,
+            frames: 3,
+        };
+        let t = std::time::Instant::now();
+        let out = run::train(&spec, |_| {})?;
+        let dir = a.out.join(name);
+        run::write(&dir, &out)?;
+        let stats = evaluate_policy(&env, &out.policy, 1000)?;
+        rows.push((
+            name,
+            stats,
+            t.elapsed().as_secs_f64(),
+            dir.join("policy.phrl"),
+        ));
+    }
+    println!(
+        "{:>8} {:>16} {:>18} {:>9}  policy",
+        "variant", "steps", "return", "seconds"
+    );
+    for (name, s, secs, path) in rows {
+        println!(
+            "{name:>8} {:>8.1} ± {:<5.1} {:>9.1} ± {:<6.1} {secs:>9.1}  {}",
+            s.steps.mean,
+            s.steps.ci95,
+            s.ret.mean,
+            s.ret.ci95,
+            path.display()
+        );
+    }
+    println!(
+        "(Paper, Table 1 feed-forward: Phase-DQN 24 steps, -18 return; DQN-IP 19 steps, -31.5.)"
+    );
     Ok(())
 }

@@ -10,6 +10,9 @@ pub enum Error {
     /// A policy file could not be written or read.
     #[error("policy file: {0}")]
     Export(#[from] phaserl_export::Error),
+    /// A training checkpoint could not be written, read, or does not fit the run.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// A file operation failed.
     #[error("{path}: {source}")]
     Io {

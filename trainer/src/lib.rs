@@ -9,7 +9,9 @@
 pub mod algos;
 pub mod bench;
 pub mod cli;
+pub mod envs;
 mod error;
+pub mod experiments;
 pub mod nn;
 pub mod policy_file;
 

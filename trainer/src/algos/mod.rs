@@ -1,3 +1,5 @@
 //! Learning algorithms over the `nn` networks.
 
 pub mod ddpg;
+pub mod dqn;
+pub mod replay;

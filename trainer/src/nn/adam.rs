@@ -3,7 +3,7 @@
 use super::Scalar;
 
 /// Adam's state for one parameter vector.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Adam<T> {
     /// Learning rate.
     pub lr: f64,

@@ -42,7 +42,7 @@ impl PhaseMix {
 
 /// One dense layer's shape. Its parameters are a slice: `weights[cp][out][in]`, then
 /// `bias[cp][out]`, the policy file's order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct DenseShape {
     /// Input width.
     pub inputs: usize,

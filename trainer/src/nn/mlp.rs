@@ -9,7 +9,7 @@ use rand::Rng;
 use super::{DenseShape, PhaseMix, Scalar};
 
 /// Per-entry observation normalisation, `(x - mean) / std`, stored in the policy file.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ObsNorm {
     /// Means, one per observation entry.
     pub mean: Vec<f32>,
@@ -19,7 +19,7 @@ pub struct ObsNorm {
 
 /// A (phase-functioned) MLP. The phase enters as the variant says: not at all (`np`), as extra
 /// inputs (`ip`, `ip-sincos`), or through every layer's spline (`phase`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Mlp<T> {
     variant: Variant,
     observation_dim: usize,

@@ -1,0 +1,182 @@
+//! Experience replay: a fixed-capacity ring of transitions, sampled uniformly.
+
+use rand::{Rng, RngExt};
+
+/// One transition with its phases.
+#[derive(Debug, Clone, Copy)]
+pub struct Transition<'a> {
+    /// Observation the action was chosen on.
+    pub obs: &'a [f32],
+    /// Phase at that observation.
+    pub phase: f32,
+    /// The action (index for discrete, values for continuous).
+    pub action: &'a [f32],
+    /// Reward received.
+    pub reward: f32,
+    /// Observation after the step.
+    pub next_obs: &'a [f32],
+    /// Phase after the step.
+    pub next_phase: f32,
+    /// Whether the step ended in a terminal state (no bootstrapping).
+    pub terminated: bool,
+}
+
+/// A uniformly sampled batch, row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Batch {
+    /// `n x obs`.
+    pub obs: Vec<f32>,
+    /// `n`.
+    pub phases: Vec<f32>,
+    /// `n x action width`.
+    pub actions: Vec<f32>,
+    /// `n`.
+    pub rewards: Vec<f32>,
+    /// `n x obs`.
+    pub next_obs: Vec<f32>,
+    /// `n`.
+    pub next_phases: Vec<f32>,
+    /// `n`, 1 where terminated.
+    pub done: Vec<f32>,
+}
+
+/// A ring buffer of the last `capacity` transitions.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReplayBuffer {
+    capacity: usize,
+    obs_dim: usize,
+    action_dim: usize,
+    len: usize,
+    head: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<f32>,
+    phases: Vec<f32>,
+    next_phases: Vec<f32>,
+    rewards: Vec<f32>,
+    done: Vec<f32>,
+}
+
+impl ReplayBuffer {
+    /// An empty buffer for `capacity` transitions (at least 1).
+    pub fn new(capacity: usize, obs_dim: usize, action_dim: usize) -> Self {
+        let capacity = capacity.max(1);
+        ReplayBuffer {
+            capacity,
+            obs_dim,
+            action_dim,
+            len: 0,
+            head: 0,
+            obs: vec![0.0; capacity * obs_dim],
+            next_obs: vec![0.0; capacity * obs_dim],
+            actions: vec![0.0; capacity * action_dim],
+            phases: vec![0.0; capacity],
+            next_phases: vec![0.0; capacity],
+            rewards: vec![0.0; capacity],
+            done: vec![0.0; capacity],
+        }
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Adds a transition, overwriting the oldest once full.
+    pub fn push(&mut self, t: Transition<'_>) {
+        let (i, d, a) = (self.head, self.obs_dim, self.action_dim);
+        self.obs[i * d..(i + 1) * d].copy_from_slice(t.obs);
+        self.next_obs[i * d..(i + 1) * d].copy_from_slice(t.next_obs);
+        self.actions[i * a..(i + 1) * a].copy_from_slice(t.action);
+        self.phases[i] = t.phase;
+        self.next_phases[i] = t.next_phase;
+        self.rewards[i] = t.reward;
+        self.done[i] = if t.terminated { 1.0 } else { 0.0 };
+        self.head = (self.head + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// Fills `out` with `n` transitions drawn uniformly with replacement (nothing if empty).
+    pub fn sample(&self, rng: &mut impl Rng, n: usize, out: &mut Batch) {
+        let (d, a) = (self.obs_dim, self.action_dim);
+        for v in [
+            &mut out.obs,
+            &mut out.phases,
+            &mut out.actions,
+            &mut out.rewards,
+            &mut out.next_obs,
+            &mut out.next_phases,
+            &mut out.done,
+        ] {
+            v.clear();
+        }
+        if self.len == 0 {
+            return;
+        }
+        for _ in 0..n {
+            let i = rng.random_range(0..self.len);
+            out.obs.extend_from_slice(&self.obs[i * d..(i + 1) * d]);
+            out.next_obs
+                .extend_from_slice(&self.next_obs[i * d..(i + 1) * d]);
+            out.actions
+                .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            out.phases.push(self.phases[i]);
+            out.next_phases.push(self.next_phases[i]);
+            out.rewards.push(self.rewards[i]);
+            out.done.push(self.done[i]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand::rngs::Xoshiro256PlusPlus;
+
+    fn push(b: &mut ReplayBuffer, v: f32) {
+        b.push(Transition {
+            obs: &[v, v],
+            phase: v,
+            action: &[v],
+            reward: v,
+            next_obs: &[v + 1.0, v + 1.0],
+            next_phase: v + 1.0,
+            terminated: v as i32 % 2 == 0,
+        });
+    }
+
+    #[test]
+    fn keeps_the_last_capacity_transitions_and_samples_whole_rows() {
+        let mut b = ReplayBuffer::new(5, 2, 1);
+        for v in 0..12 {
+            push(&mut b, v as f32);
+        }
+        assert_eq!(b.len(), 5);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut batch = Batch::default();
+        b.sample(&mut rng, 2000, &mut batch);
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..2000 {
+            let v = batch.rewards[i];
+            assert!((7.0..=11.0).contains(&v), "{v} was overwritten");
+            assert_eq!(batch.obs[2 * i], v);
+            assert_eq!(batch.next_obs[2 * i + 1], v + 1.0);
+            assert_eq!(batch.actions[i], v);
+            assert_eq!(batch.phases[i], v);
+            assert_eq!(batch.next_phases[i], v + 1.0);
+            assert_eq!(batch.done[i], if v as i32 % 2 == 0 { 1.0 } else { 0.0 });
+            seen.insert(v as i32);
+        }
+        assert_eq!(
+            seen.len(),
+            5,
+            "uniform sampling reaches every stored transition"
+        );
+    }
+}

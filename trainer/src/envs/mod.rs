@@ -1,0 +1,104 @@
+//! Environments: the two cyclic grid worlds of the paper (and, later, the MuJoCo tasks), behind
+//! one trait. Actions are the runtime's [`Action`], so what a policy returns is what a step takes.
+
+mod grid;
+mod stack;
+
+pub use grid::{
+    EVAL_START, FlyingWithWind, FreewayOnRamp, FreewaySetting, GridConfig, Move, WindConfig,
+};
+pub use phaserl_runtime::Action;
+pub use stack::FrameStack;
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// The reward for the transition.
+    pub reward: f32,
+    /// The episode ended in a terminal state (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut off by the step limit (bootstrapping past it is right).
+    pub truncated: bool,
+}
+
+/// The action space of an environment.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ActionSpace {
+    /// `n` discrete actions.
+    Discrete(usize),
+    /// A box of continuous actions.
+    Continuous {
+        /// Lower bounds.
+        low: Vec<f32>,
+        /// Upper bounds.
+        high: Vec<f32>,
+    },
+}
+
+/// An episodic environment with a phase.
+pub trait Environment {
+    /// Entries of [`observation`](Self::observation).
+    fn observation_dim(&self) -> usize;
+    /// The actions a step accepts.
+    fn action_space(&self) -> ActionSpace;
+    /// Starts an episode. `Some(seed)` reseeds the environment's random source first (as
+    /// Gymnasium's `reset(seed=...)` does); `None` continues it.
+    fn reset(&mut self, seed: Option<u64>);
+    /// The current observation.
+    fn observation(&self) -> &[f32];
+    /// The current phase in radians, `[0, 2pi)`.
+    fn phase(&self) -> f32;
+    /// Applies an action.
+    fn step(&mut self, action: Action<'_>) -> Step;
+    /// The environment's whole state (clock, agent, random source...) as bytes, for training
+    /// checkpoints. Environments that cannot be checkpointed say so.
+    fn save_state(&self) -> crate::Result<Vec<u8>> {
+        Err(crate::Error::Checkpoint(
+            "this environment cannot be checkpointed".into(),
+        ))
+    }
+    /// Restores a state from [`save_state`](Self::save_state) of an environment built alike.
+    fn load_state(&mut self, _state: &[u8]) -> crate::Result<()> {
+        Err(crate::Error::Checkpoint(
+            "this environment cannot be checkpointed".into(),
+        ))
+    }
+}
+
+/// `save_state` for environments whose whole state is their serde representation.
+pub(crate) fn save_serde<T: serde::Serialize>(v: &T) -> crate::Result<Vec<u8>> {
+    postcard::to_allocvec(v).map_err(|e| crate::Error::Checkpoint(e.to_string()))
+}
+
+/// `load_state` for environments whose whole state is their serde representation.
+pub(crate) fn load_serde<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> crate::Result<T> {
+    postcard::from_bytes(bytes)
+        .map_err(|e| crate::Error::Checkpoint(format!("environment state: {e}")))
+}
+
+impl<E: Environment + ?Sized> Environment for Box<E> {
+    fn observation_dim(&self) -> usize {
+        (**self).observation_dim()
+    }
+    fn action_space(&self) -> ActionSpace {
+        (**self).action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) {
+        (**self).reset(seed)
+    }
+    fn observation(&self) -> &[f32] {
+        (**self).observation()
+    }
+    fn phase(&self) -> f32 {
+        (**self).phase()
+    }
+    fn step(&mut self, action: Action<'_>) -> Step {
+        (**self).step(action)
+    }
+    fn save_state(&self) -> crate::Result<Vec<u8>> {
+        (**self).save_state()
+    }
+    fn load_state(&mut self, state: &[u8]) -> crate::Result<()> {
+        (**self).load_state(state)
+    }
+}

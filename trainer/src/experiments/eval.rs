@@ -1,0 +1,123 @@
+//! Greedy evaluation through the runtime crate: the numbers reported are the ones a device
+//! running the exported bytes would produce.
+
+use phaserl_runtime::{Action, Policy, Workspace};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::envs::{ActionSpace, Environment};
+use crate::{Error, Result};
+
+/// Activation buffers for evaluation: any network the trainer builds fits.
+const EVAL_CAPACITY: usize = 1024;
+
+/// A mean with the half-width of its 95% interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Interval {
+    /// The mean.
+    pub mean: f64,
+    /// Half-width of the 95% interval: `t_{0.975, n-1} * sd / sqrt(n)`.
+    pub ci95: f64,
+}
+
+/// Student's t quantile `t_{0.975, df}`: exact for small `df`, the normal 1.96 beyond 30.
+fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    if df == 0 {
+        f64::NAN
+    } else {
+        T.get(df - 1).copied().unwrap_or(1.96)
+    }
+}
+
+impl Interval {
+    /// The mean of `values` and its 95% interval (NaN width for fewer than two values).
+    pub fn of(values: &[f64]) -> Self {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        Interval {
+            mean,
+            ci95: t975(values.len().saturating_sub(1)) * (var / n).sqrt(),
+        }
+    }
+}
+
+/// What an evaluation measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalStats {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Steps per episode.
+    pub steps: Interval,
+    /// Return per episode.
+    pub ret: Interval,
+}
+
+/// Runs `episodes` episodes of `env`, acting greedily with `policy` through the runtime, or
+/// uniformly at random (seeded by `seed`) without one.
+pub fn evaluate<E: Environment>(
+    env: &mut E,
+    policy: Option<&Policy<'_>>,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalStats> {
+    if episodes == 0 {
+        return Err(Error::Usage("evaluate at least one episode".into()));
+    }
+    let ActionSpace::Discrete(actions) = env.action_space() else {
+        return Err(Error::Usage(
+            "continuous evaluation arrives with the MuJoCo tasks".into(),
+        ));
+    };
+    if let Some(p) = policy {
+        let want = p.network().observation_dim();
+        if want != env.observation_dim() {
+            return Err(Error::Usage(format!(
+                "the policy reads {want} observation values, the environment gives {}",
+                env.observation_dim()
+            )));
+        }
+    }
+    let mut ws = Box::new(Workspace::<EVAL_CAPACITY>::new());
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    env.reset(Some(seed));
+    let (mut steps, mut returns) = (Vec::with_capacity(episodes), Vec::with_capacity(episodes));
+    for e in 0..episodes {
+        if e > 0 {
+            env.reset(None);
+        }
+        let (mut n, mut ret) = (0u32, 0.0f64);
+        loop {
+            let a = match policy {
+                Some(p) => match p.act(&mut ws, env.observation(), env.phase())?.action {
+                    Action::Discrete(a) => a,
+                    Action::Continuous(_) => {
+                        return Err(Error::Usage(
+                            "a continuous policy on a discrete task".into(),
+                        ));
+                    }
+                },
+                None => rng.random_range(0..actions),
+            };
+            let s = env.step(Action::Discrete(a));
+            n += 1;
+            ret += f64::from(s.reward);
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        steps.push(f64::from(n));
+        returns.push(ret);
+    }
+    Ok(EvalStats {
+        episodes,
+        steps: Interval::of(&steps),
+        ret: Interval::of(&returns),
+    })
+}

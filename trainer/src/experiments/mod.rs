@@ -1,0 +1,6 @@
+//! Experiments: training runs, evaluation through the runtime, and the paper's tables.
+
+pub mod eval;
+pub mod plot;
+pub mod run;
+pub mod tables;

@@ -1,0 +1,145 @@
+//! Learning-curve plots (the paper's Figure 3): mean return over the previous 500 training
+//! episodes, one curve per variant, the band spanning the seeds.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+use crate::{Error, Result};
+
+/// Episodes averaged into each point of a curve.
+pub const WINDOW: usize = 500;
+
+/// Fonts are looked up here (Debian's `fonts-dejavu-core`).
+const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+fn register_font() -> Result<()> {
+    static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    DONE.get_or_init(|| {
+        let bytes = std::fs::read(FONT)
+            .map_err(|e| format!("{FONT}: {e} (install Debian's fonts-dejavu-core)"))?;
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{FONT}: not a usable font"))
+    })
+    .clone()
+    .map_err(Error::Usage)
+}
+
+/// The trailing mean over up to `WINDOW` previous values at every index.
+pub fn trailing_mean(values: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= WINDOW {
+            sum -= values[i - WINDOW];
+        }
+        out.push(sum / (i + 1).min(WINDOW) as f64);
+    }
+    out
+}
+
+/// A curve's seed-mean and its lowest-to-highest band, per episode.
+type Curve = (Vec<f64>, Vec<(f64, f64)>);
+
+/// One curve: the seed-mean of the trailing means, and the band between the lowest and the
+/// highest seed, over the episodes every seed reached.
+pub fn curve(seeds: &[Vec<f64>]) -> Curve {
+    let smoothed: Vec<Vec<f64>> = seeds.iter().map(|s| trailing_mean(s)).collect();
+    let len = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+    let mean = (0..len)
+        .map(|i| smoothed.iter().map(|s| s[i]).sum::<f64>() / smoothed.len() as f64)
+        .collect();
+    let band = (0..len)
+        .map(|i| {
+            smoothed
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
+                    (lo.min(s[i]), hi.max(s[i]))
+                })
+        })
+        .collect();
+    (mean, band)
+}
+
+/// Draws `curves` (a label and the per-seed episode returns) into a PNG at `path`, atomically.
+pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>>)]) -> Result<()> {
+    register_font()?;
+    let data: Vec<(&str, Curve)> = curves.iter().map(|(l, s)| (l.as_str(), curve(s))).collect();
+    let x_max = data.iter().map(|d| d.1.0.len()).max().unwrap_or(1).max(2) as f64;
+    let (lo, hi) = data
+        .iter()
+        .flat_map(|d| d.1.1.iter())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(l, h)| {
+            (a.min(l), b.max(h))
+        });
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
+    // The encoder picks the format from the extension, so the temporary file ends in .png too.
+    let name = path
+        .file_name()
+        .map_or("curves".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{name}.tmp.png"));
+    let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(&tmp, (900, 540)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..x_max, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("training episode")
+            .y_desc(format!("mean return, previous {WINDOW} episodes"))
+            .draw()?;
+        let palette = [
+            RGBColor(31, 119, 180),
+            RGBColor(44, 160, 44),
+            RGBColor(148, 103, 189),
+            RGBColor(214, 39, 40),
+        ];
+        for (i, (label, (mean, band))) in data.iter().enumerate() {
+            let color = palette[i % palette.len()];
+            let upper = band.iter().enumerate().map(|(x, b)| (x as f64, b.1));
+            let lower: Vec<(f64, f64)> = band
+                .iter()
+                .enumerate()
+                .map(|(x, b)| (x as f64, b.0))
+                .rev()
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                color.mix(0.18),
+            )))?;
+            chart
+                .draw_series(LineSeries::new(
+                    mean.iter().enumerate().map(|(x, &y)| (x as f64, y)),
+                    color.stroke_width(2),
+                ))?
+                .label(*label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|e| Error::Usage(format!("{}: {e}", path.display())))?;
+    std::fs::rename(&tmp, path).map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}

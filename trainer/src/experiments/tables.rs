@@ -1,0 +1,507 @@
+//! The paper's Tables 1 and 2: the sweep of runs, how each run leaves its folder, and the table
+//! built from finished folders. `reproduce` executes the sweep in-process on worker threads;
+//! `--plan` prints it as shell commands for another engine; `--collect` builds the table from
+//! the folders either way left behind.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use phaserl_export::Variant;
+use phaserl_runtime::Policy;
+use serde::{Deserialize, Serialize};
+
+use super::eval::{EvalStats, Interval, evaluate};
+use super::run::{self, EnvSpec, GRID_FRAME, RunSpec};
+use crate::algos::dqn::DqnConfig;
+use crate::envs::{EVAL_START, FreewaySetting};
+use crate::policy_file;
+use crate::{Error, Result};
+
+/// Which table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    /// Freeway On-Ramp, the paper's four reward settings.
+    One,
+    /// Flying with Wind, `p_wind` from 0 to 1.
+    Two,
+}
+
+/// The feed-forward variants every table compares, in column order.
+pub const VARIANTS: [Variant; 4] = [
+    Variant::NoPhase,
+    Variant::InputPhase,
+    Variant::InputSinCos,
+    Variant::Functioned { control_points: 4 },
+];
+
+/// How big a sweep is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SweepSize {
+    /// Seeds per cell.
+    pub seeds: u64,
+    /// Training steps per run.
+    pub steps: u64,
+    /// Evaluation episodes per run (and for the random row).
+    pub episodes: usize,
+}
+
+impl SweepSize {
+    /// The paper's protocol: 50,000 steps, 1000 evaluation episodes; 5 seeds.
+    pub const FULL: SweepSize = SweepSize {
+        seeds: 5,
+        steps: 50_000,
+        episodes: 1000,
+    };
+    /// A smoke test that finishes in well under two minutes.
+    pub const QUICK: SweepSize = SweepSize {
+        seeds: 2,
+        steps: 5_000,
+        episodes: 100,
+    };
+}
+
+/// Seed of every evaluation environment (the same start phases for every policy).
+const EVAL_SEED: u64 = 12345;
+
+/// One run of a sweep and where it lives.
+#[derive(Debug, Clone)]
+pub struct PlannedRun {
+    /// The row it belongs to (a Freeway setting or a `p_wind`).
+    pub row: usize,
+    /// What it trains.
+    pub spec: RunSpec,
+    /// Its folder, relative to the sweep's folder.
+    pub folder: PathBuf,
+}
+
+impl Table {
+    /// `table1` or `table2`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Table::One => "table1",
+            Table::Two => "table2",
+        }
+    }
+
+    /// The rows' tasks, in table order.
+    pub fn rows(self) -> Vec<EnvSpec> {
+        match self {
+            Table::One => FreewaySetting::PAPER
+                .iter()
+                .map(|s| EnvSpec::Freeway {
+                    setting: (*s).to_owned(),
+                })
+                .collect(),
+            Table::Two => [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+                .into_iter()
+                .map(|p_wind| EnvSpec::Wind {
+                    p_wind,
+                    directions: 8,
+                })
+                .collect(),
+        }
+    }
+
+    /// Every run of the sweep.
+    pub fn plan(self, size: SweepSize) -> Vec<PlannedRun> {
+        let mut runs = Vec::new();
+        for (row, env) in self.rows().into_iter().enumerate() {
+            for variant in VARIANTS {
+                for seed in 1..=size.seeds {
+                    let dqn = DqnConfig {
+                        steps: size.steps,
+                        ..DqnConfig::default()
+                    };
+                    let folder = PathBuf::from(format!("row{row}"))
+                        .join(variant.name())
+                        .join(format!("seed{seed}"));
+                    runs.push(PlannedRun {
+                        row,
+                        spec: RunSpec {
+                            env: env.clone(),
+                            variant,
+                            seed,
+                            dqn,
+                            frames: 3,
+                        },
+                        folder,
+                    });
+                }
+            }
+        }
+        runs
+    }
+}
+
+/// An evaluation as written to a run's `eval.json` (the same fields `phaserl eval --json`
+/// prints).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRecord {
+    /// The policy evaluated.
+    pub policy: String,
+    /// The task's name.
+    pub env: String,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Mean steps per episode.
+    pub mean_steps: f64,
+    /// 95% half-width of the mean steps.
+    pub steps_ci95: f64,
+    /// Mean return per episode.
+    pub mean_return: f64,
+    /// 95% half-width of the mean return.
+    pub return_ci95: f64,
+}
+
+impl EvalRecord {
+    /// The record of `stats` for `policy` on `env`.
+    pub fn new(policy: &str, env: &EnvSpec, stats: &EvalStats) -> Self {
+        EvalRecord {
+            policy: policy.to_owned(),
+            env: env.name(),
+            episodes: stats.episodes,
+            mean_steps: stats.steps.mean,
+            steps_ci95: stats.steps.ci95,
+            mean_return: stats.ret.mean,
+            return_ci95: stats.ret.ci95,
+        }
+    }
+}
+
+/// Evaluates `policy_bytes` greedily through the runtime, from the paper's start cell.
+pub fn evaluate_policy(env: &EnvSpec, policy_bytes: &[u8], episodes: usize) -> Result<EvalStats> {
+    let policy = Policy::from_bytes(policy_bytes)?;
+    let frames = (policy.network().observation_dim() / GRID_FRAME).max(1);
+    let mut e = env.build(Some(EVAL_START), EVAL_SEED, frames)?;
+    evaluate(&mut e, Some(&policy), episodes, EVAL_SEED)
+}
+
+/// Trains one planned run, evaluates it and leaves `log.csv`, `policy.phrl` and `eval.json`
+/// in its folder under `dir`.
+pub fn execute(dir: &Path, planned: &PlannedRun, episodes: usize) -> Result<()> {
+    let folder = dir.join(&planned.folder);
+    let out = run::train(&planned.spec, |_| {})?;
+    run::write(&folder, &out)?;
+    let stats = evaluate_policy(&planned.spec.env, &out.policy, episodes)?;
+    let record = EvalRecord::new(
+        &folder.join("policy.phrl").display().to_string(),
+        &planned.spec.env,
+        &stats,
+    );
+    let json = serde_json::to_string(&record).map_err(|e| Error::Usage(e.to_string()))?;
+    policy_file::write_atomic(&folder.join("eval.json"), json.as_bytes())
+}
+
+/// Runs every planned run on `threads` worker threads; `on_done` sees each finished run.
+pub fn execute_all(
+    dir: &Path,
+    runs: &[PlannedRun],
+    episodes: usize,
+    threads: usize,
+    on_done: impl Fn(&PlannedRun) + Sync,
+) -> Result<()> {
+    let next = AtomicUsize::new(0);
+    let first_error = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| {
+                while let Some(r) = runs.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    match execute(dir, r, episodes) {
+                        Ok(()) => on_done(r),
+                        Err(e) => {
+                            if let Ok(mut f) = first_error.lock() {
+                                f.get_or_insert(e);
+                            }
+                            // Stop handing out work: the sweep has failed.
+                            next.store(runs.len(), Ordering::Relaxed);
+                            return;
+                        }
+                    }
+                }
+            });
+        }
+    });
+    match first_error.into_inner().ok().flatten() {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// The shell command that performs one planned run, for `--plan`.
+pub fn command_line(exe: &str, dir: &Path, planned: &PlannedRun, episodes: usize) -> String {
+    let folder = dir.join(&planned.folder);
+    let s = &planned.spec;
+    let task = match &s.env {
+        EnvSpec::Freeway { setting } => format!("--env freeway --setting {setting}"),
+        EnvSpec::Wind { p_wind, directions } => {
+            format!("--env wind --p-wind {p_wind} --directions {directions}")
+        }
+    };
+    let f = folder.display();
+    format!(
+        "{exe} train {task} --algo dqn --variant {} --seed {} --steps {} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
+        s.variant.name(),
+        s.seed,
+        s.dqn.steps,
+        EVAL_START.0,
+        EVAL_START.1,
+    )
+}
+
+/// One finished run read back from its folder.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// Its plan.
+    pub planned: PlannedRun,
+    /// Its evaluation.
+    pub eval: EvalRecord,
+    /// Returns of its training episodes, in order.
+    pub returns: Vec<f64>,
+}
+
+/// Reads every planned run's folder under `dir`; a missing or unreadable run is an error that
+/// names it.
+pub fn collect(dir: &Path, runs: &[PlannedRun]) -> Result<Vec<Finished>> {
+    runs.iter()
+        .map(|r| {
+            let folder = dir.join(&r.folder);
+            let eval_path = folder.join("eval.json");
+            let text = std::fs::read_to_string(&eval_path).map_err(|source| Error::Io {
+                path: eval_path.display().to_string(),
+                source,
+            })?;
+            let eval: EvalRecord = serde_json::from_str(&text)
+                .map_err(|e| Error::Usage(format!("{}: {e}", eval_path.display())))?;
+            let log_path = folder.join("log.csv");
+            let log = std::fs::read_to_string(&log_path).map_err(|source| Error::Io {
+                path: log_path.display().to_string(),
+                source,
+            })?;
+            let returns = log
+                .lines()
+                .skip(1)
+                .filter_map(|l| l.rsplit(',').next()?.parse().ok())
+                .collect();
+            Ok(Finished {
+                planned: r.clone(),
+                eval,
+                returns,
+            })
+        })
+        .collect()
+}
+
+/// A cell of the table: across-seed mean and 95% interval of mean steps and mean return.
+#[derive(Debug, Clone, Copy)]
+pub struct Cell {
+    /// Steps.
+    pub steps: Interval,
+    /// Return.
+    pub ret: Interval,
+}
+
+/// The cell of `row` and `variant`.
+pub fn cell(finished: &[Finished], row: usize, variant: Variant) -> Option<Cell> {
+    let of = |f: &Finished| f.planned.row == row && f.planned.spec.variant == variant;
+    let steps: Vec<f64> = finished
+        .iter()
+        .filter(|f| of(f))
+        .map(|f| f.eval.mean_steps)
+        .collect();
+    let ret: Vec<f64> = finished
+        .iter()
+        .filter(|f| of(f))
+        .map(|f| f.eval.mean_return)
+        .collect();
+    (!steps.is_empty()).then(|| Cell {
+        steps: Interval::of(&steps),
+        ret: Interval::of(&ret),
+    })
+}
+
+/// The paper's numbers (steps, return) for its feed-forward columns and its Random column,
+/// `None` where the paper reports nothing.
+fn paper(table: Table, row: usize) -> [Option<(f64, f64)>; 5] {
+    match table {
+        Table::One => [
+            [
+                Some((18.0, -26.2)),
+                Some((19.0, -31.5)),
+                None,
+                Some((24.0, -18.0)),
+                Some((203.0, -178.5)),
+            ],
+            [
+                Some((21.0, -29.1)),
+                Some((19.0, 1.1)),
+                None,
+                Some((18.0, 8.0)),
+                Some((448.0, -442.0)),
+            ],
+            [
+                Some((21.0, -0.9)),
+                Some((18.0, -32.0)),
+                None,
+                Some((21.0, -0.9)),
+                Some((610.0, -624.0)),
+            ],
+            [
+                Some((17.0, -3.4)),
+                Some((22.0, -1.9)),
+                None,
+                Some((20.0, 6.0)),
+                Some((339.0, -314.5)),
+            ],
+        ][row],
+        Table::Two => [
+            [
+                None,
+                Some((18.6, 2.4)),
+                None,
+                Some((21.5, -0.5)),
+                Some((496.8, -496.1)),
+            ],
+            [
+                None,
+                Some((18.5, 2.5)),
+                None,
+                Some((21.9, -0.9)),
+                Some((344.6, -344.6)),
+            ],
+            [
+                None,
+                Some((19.1, 1.9)),
+                None,
+                Some((22.8, -1.8)),
+                Some((236.8, -236.3)),
+            ],
+            [
+                None,
+                Some((20.6, 0.4)),
+                None,
+                Some((20.5, 0.5)),
+                Some((162.8, -162.6)),
+            ],
+            [
+                None,
+                Some((24.4, -3.4)),
+                None,
+                Some((22.1, -1.3)),
+                Some((116.7, -116.3)),
+            ],
+            [
+                None,
+                Some((25.0, -4.0)),
+                None,
+                Some((22.5, -1.8)),
+                Some((95.2, -94.3)),
+            ],
+        ][row],
+    }
+}
+
+fn fmt_cell(c: Option<Cell>) -> String {
+    match c {
+        Some(c) => format!(
+            "{:.1} ± {:.1}, {:.1} ± {:.1}",
+            c.steps.mean, c.steps.ci95, c.ret.mean, c.ret.ci95
+        ),
+        None => "–".into(),
+    }
+}
+
+fn fmt_paper(p: Option<(f64, f64)>) -> String {
+    p.map_or("–".into(), |(s, r)| format!("{s}, {r}"))
+}
+
+/// Whether `phase`'s return interval lies wholly above both `np`'s and `ip`'s.
+pub fn phase_wins(finished: &[Finished], row: usize) -> Option<bool> {
+    let phase = cell(finished, row, Variant::Functioned { control_points: 4 })?;
+    let low = phase.ret.mean - phase.ret.ci95;
+    [Variant::NoPhase, Variant::InputPhase]
+        .into_iter()
+        .map(|v| cell(finished, row, v).map(|c| low > c.ret.mean + c.ret.ci95))
+        .try_fold(true, |acc, w| w.map(|w| acc && w))
+}
+
+/// The random policy's row entry, evaluated here with the same protocol.
+pub fn random_row(env: &EnvSpec, episodes: usize) -> Result<EvalStats> {
+    let mut e = env.build(Some(EVAL_START), EVAL_SEED, 1)?;
+    evaluate(&mut e, None, episodes, EVAL_SEED)
+}
+
+/// The markdown table.
+pub fn markdown(
+    table: Table,
+    finished: &[Finished],
+    size: SweepSize,
+    header: &str,
+) -> Result<String> {
+    let mut s = String::new();
+    let (title, row_name) = match table {
+        Table::One => ("Table 1: Freeway On-Ramp, feed-forward DQN", "setting"),
+        Table::Two => (
+            "Table 2: Flying with Wind (8 directions), feed-forward DQN",
+            "p_wind",
+        ),
+    };
+    let _ = writeln!(s, "# {title}\n\n{header}\n");
+    let _ = writeln!(
+        s,
+        "Each cell: mean steps, mean return of {} greedy episodes from (5, 0), evaluated through the runtime on the exported policy, averaged over {} seeds, each ± its 95% interval across seeds (Student's t). Training: {} environment steps per run, DQN defaults of `DqnConfig` (identical for every variant). Random: a uniformly random policy, {} episodes, ± the 95% interval across episodes.\n",
+        size.episodes, size.seeds, size.steps, size.episodes
+    );
+    let _ = writeln!(
+        s,
+        "| {row_name} | DQN-NP | DQN-IP | DQN-IP-sincos | Phase-DQN | Random | phase beats np and ip |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for (row, env) in table.rows().iter().enumerate() {
+        let label = match env {
+            EnvSpec::Freeway { setting } => format!("R {setting}"),
+            EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
+        };
+        let r = random_row(env, size.episodes)?;
+        let cells: Vec<String> = VARIANTS
+            .iter()
+            .map(|&v| fmt_cell(cell(finished, row, v)))
+            .collect();
+        let win = match phase_wins(finished, row) {
+            Some(true) => "yes",
+            Some(false) => "no",
+            None => "–",
+        };
+        let _ = writeln!(
+            s,
+            "| {label} | {} | {:.1}, {:.1} ± {:.1} | {win} |",
+            cells.join(" | "),
+            r.steps.mean,
+            r.ret.mean,
+            r.ret.ci95
+        );
+    }
+    let _ = writeln!(s, "\n## The paper's numbers (steps, return)\n");
+    let _ = writeln!(
+        s,
+        "| {row_name} | DQN-NP | DQN-IP | DQN-IP-sincos | Phase-DQN | Random |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (row, env) in table.rows().iter().enumerate() {
+        let label = match env {
+            EnvSpec::Freeway { setting } => format!("R {setting}"),
+            EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
+        };
+        let p = paper(table, row);
+        let _ = writeln!(
+            s,
+            "| {label} | {} |",
+            p.iter()
+                .map(|c| fmt_paper(*c))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+    }
+    Ok(s)
+}
