@@ -8,7 +8,8 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-use crate::algos::ddpg::{Ddpg, DdpgConfig, Transitions};
+use crate::algos::ddpg::{Ddpg, DdpgConfig};
+use crate::algos::replay::Batch;
 use crate::nn::{gemm_flops, par_from_threads, record_gemms, replay_gemms};
 use crate::{Error, Result};
 
@@ -67,14 +68,14 @@ struct Row {
     flops_per_update: u64,
 }
 
-fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Transitions {
+fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Batch {
     let mut r = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut v = |len: usize, lo: f32, hi: f32| {
         (0..len)
             .map(|_| r.random_range(lo..hi))
             .collect::<Vec<f32>>()
     };
-    Transitions {
+    Batch {
         obs: v(n * obs, -1.0, 1.0),
         actions: v(n * act, -1.0, 1.0),
         rewards: v(n, -1.0, 1.0),

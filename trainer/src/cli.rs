@@ -22,7 +22,9 @@ pub const CLI_CAPACITY: usize = 4096;
 #[command(
     name = "phaserl",
     version,
-    about = "Train, export, inspect and run phase-functioned policies"
+    about = "Train, export, inspect and run phase-functioned policies",
+    args_override_self = true,
+    after_help = "Any command takes --config FILE.toml: each key = value becomes --key value (true adds a bare --key), placed before the command line's own flags, which therefore win."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -81,6 +83,59 @@ impl From<ActivationArg> for Activation {
             ActivationArg::Tanh => Activation::Tanh,
         }
     }
+}
+
+/// Replaces `--config FILE` by the flags the TOML file holds: `key = value` becomes
+/// `--key value`, `key = true` a bare `--key` (false leaves it out), arrays join with commas.
+/// They go right after the command name, so flags written on the command line override them.
+fn expand_config(args: Vec<OsString>) -> Result<Vec<OsString>> {
+    let Some(at) = args.iter().position(|a| a == "--config") else {
+        return Ok(args);
+    };
+    let path = args
+        .get(at + 1)
+        .ok_or_else(|| Error::Usage("--config needs a file".into()))?;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_string_lossy().into_owned(),
+        source,
+    })?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e| Error::Usage(format!("{}: {e}", path.to_string_lossy())))?;
+    let scalar = |v: &toml::Value| match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        _ => None,
+    };
+    let mut flags = Vec::new();
+    for (key, value) in &table {
+        let flag = OsString::from(format!("--{}", key.replace('_', "-")));
+        match value {
+            toml::Value::Boolean(true) => flags.push(flag),
+            toml::Value::Boolean(false) => {}
+            toml::Value::Array(items) => {
+                let parts: Option<Vec<String>> = items.iter().map(scalar).collect();
+                let joined = parts.ok_or_else(|| {
+                    Error::Usage(format!(
+                        "config key {key}: arrays of strings or numbers only"
+                    ))
+                })?;
+                flags.extend([flag, OsString::from(joined.join(","))]);
+            }
+            v => {
+                let s = scalar(v)
+                    .ok_or_else(|| Error::Usage(format!("config key {key}: unsupported value")))?;
+                flags.extend([flag, OsString::from(s)]);
+            }
+        }
+    }
+    let mut out: Vec<OsString> = args[..at].to_vec();
+    out.extend(args[at + 2..].iter().cloned());
+    // After the program name and the command.
+    let split = 2.min(out.len());
+    out.splice(split..split, flags);
+    Ok(out)
 }
 
 /// A grid cell written `x,y`.
@@ -379,6 +434,7 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
+    let args = expand_config(args.into_iter().map(Into::into).collect())?;
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
         Err(e) if e.use_stderr() => {

@@ -225,8 +225,118 @@ fn bad_input_is_one_clear_error() {
 
 #[test]
 fn help_for_every_command() {
-    for cmd in ["init", "inspect", "act"] {
+    for cmd in [
+        "init",
+        "inspect",
+        "act",
+        "train",
+        "eval",
+        "reproduce",
+        "demo",
+        "bench",
+    ] {
         let out = ok(&phaserl(&[cmd, "--help"]));
         assert!(out.contains("Usage"), "{cmd} --help");
     }
+}
+
+#[test]
+fn a_toml_config_stands_in_for_flags_and_the_command_line_wins() {
+    let cfg = tmp("run.toml");
+    std::fs::write(&cfg, "env = \"freeway\"\nsetting = \"4:8,pi:0\"\nvariant = \"phase\"\nseed = 2\nsteps = 1500\nquiet = true\n").unwrap();
+    let (a, b, c) = (tmp("cfg-a"), tmp("cfg-b"), tmp("cfg-c"));
+    ok(&phaserl(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]));
+    ok(&phaserl(&[
+        "train",
+        "--env",
+        "freeway",
+        "--setting",
+        "4:8,pi:0",
+        "--variant",
+        "phase",
+        "--seed",
+        "2",
+        "--steps",
+        "1500",
+        "--quiet",
+        "--out",
+        b.to_str().unwrap(),
+    ]));
+    let read = |d: &PathBuf| std::fs::read(d.join("policy.phrl")).unwrap();
+    assert_eq!(
+        read(&a),
+        read(&b),
+        "the config and the flags trained different runs"
+    );
+    ok(&phaserl(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--out",
+        c.to_str().unwrap(),
+    ]));
+    let json: serde_json::Value = serde_json::from_str(&ok(&phaserl(&[
+        "inspect",
+        c.join("policy.phrl").to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(
+        json["provenance"]["seed"], 3,
+        "the command line's --seed must override the file's"
+    );
+    std::fs::write(&cfg, "env = [\"freeway\", { a = 1 }]\n").unwrap();
+    fails_cleanly(&phaserl(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]));
+}
+
+#[test]
+fn train_writes_log_policy_and_checkpoint_and_resumes() {
+    let out = tmp("resume-run");
+    let o = out.to_str().unwrap();
+    let args = [
+        "train",
+        "--env",
+        "wind",
+        "--p-wind",
+        "0.4",
+        "--variant",
+        "ip",
+        "--seed",
+        "4",
+        "--steps",
+        "2000",
+        "--checkpoint-every",
+        "1000",
+        "--quiet",
+        "--out",
+        o,
+    ];
+    ok(&phaserl(&args));
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert!(log.starts_with("episode,env_step,start_phase,steps,return\n"));
+    assert!(out.join("checkpoint.bin").exists());
+    let policy = std::fs::read(out.join("policy.phrl")).unwrap();
+    // Resuming a finished run re-exports the same policy.
+    let mut resume = args.to_vec();
+    resume.push("--resume");
+    ok(&phaserl(&resume));
+    assert_eq!(std::fs::read(out.join("policy.phrl")).unwrap(), policy);
+    // A checkpoint of another run is refused with a clear error.
+    let mut other = resume.clone();
+    other[8] = "5";
+    assert!(fails_cleanly(&phaserl(&other)).contains("another run"));
 }

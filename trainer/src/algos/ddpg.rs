@@ -12,6 +12,7 @@ use rand::Rng;
 use rayon::prelude::*;
 
 use crate::Result;
+use crate::algos::replay::Batch;
 use crate::nn::{Adam, Mlp, MlpCache, Par};
 
 /// DDPG's hyperparameters.
@@ -38,37 +39,6 @@ impl Default for DdpgConfig {
             critic_lr: 1e-3,
             hidden: [400, 300],
         }
-    }
-}
-
-/// One batch of transitions, row-major.
-#[derive(Debug, Clone, Default)]
-pub struct Transitions {
-    /// Observations, `batch x obs`.
-    pub obs: Vec<f32>,
-    /// Actions taken, `batch x act`.
-    pub actions: Vec<f32>,
-    /// Rewards.
-    pub rewards: Vec<f32>,
-    /// Next observations.
-    pub next_obs: Vec<f32>,
-    /// 1 where the episode terminated (no bootstrap), 0 otherwise.
-    pub done: Vec<f32>,
-    /// Phases of `obs`.
-    pub phases: Vec<f32>,
-    /// Phases of `next_obs`.
-    pub next_phases: Vec<f32>,
-}
-
-impl Transitions {
-    /// Number of transitions.
-    pub fn len(&self) -> usize {
-        self.rewards.len()
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.rewards.is_empty()
     }
 }
 
@@ -185,12 +155,18 @@ struct Shard {
     loss: f32,
 }
 
-/// The networks a shard reads.
+/// DDPG's four networks.
+#[derive(Debug, Clone)]
+struct Networks {
+    actor: Mlp<f32>,
+    actor_target: Mlp<f32>,
+    critic: Critic,
+    critic_target: Critic,
+}
+
+/// What a shard reads: the networks and the step's constants.
 struct Nets<'a> {
-    actor: &'a Mlp<f32>,
-    actor_target: &'a Mlp<f32>,
-    critic: &'a Critic,
-    critic_target: &'a Critic,
+    net: &'a Networks,
     gamma: f32,
     /// `1 / batch`: every shard scales by the whole batch, so shard gradients simply add.
     scale: f32,
@@ -203,21 +179,24 @@ fn rows<'a>(v: &'a [f32], width: usize, r: &Range<usize>) -> &'a [f32] {
 
 impl Shard {
     /// The critic's loss and gradients on rows `r`.
-    fn critic_step(&mut self, nets: &Nets<'_>, b: &Transitions, r: &Range<usize>) -> Result<()> {
-        let (od, ad) = (nets.actor.observation_dim(), nets.actor.output_dim());
+    fn critic_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
+        let (od, ad) = (
+            nets.net.actor.observation_dim(),
+            nets.net.actor.output_dim(),
+        );
         let (obs, next_obs) = (rows(&b.obs, od, r), rows(&b.next_obs, od, r));
         let (phases, next_phases) = (&b.phases[r.clone()], &b.next_phases[r.clone()]);
         // Targets: y = r + gamma (1 - done) Q'(s', mu'(s')).
         self.next_actions.clear();
         self.next_actions
-            .extend_from_slice(nets.actor_target.forward(
+            .extend_from_slice(nets.net.actor_target.forward(
                 next_obs,
                 next_phases,
                 r.len(),
                 &mut self.actor,
                 Par::Seq,
             )?);
-        let next_q = nets.critic_target.forward(
+        let next_q = nets.net.critic_target.forward(
             next_obs,
             &self.next_actions,
             next_phases,
@@ -230,7 +209,7 @@ impl Shard {
             .map(|(i, q)| b.rewards[i] + nets.gamma * (1.0 - b.done[i]) * q)
             .collect();
         // Critic: minimise mean (Q(s, a) - y)^2.
-        let q = nets.critic.forward(
+        let q = nets.net.critic.forward(
             obs,
             rows(&b.actions, ad, r),
             phases,
@@ -249,35 +228,39 @@ impl Shard {
             .map(|(q, y)| 2.0 * (q - y) * nets.scale)
             .collect();
         self.body_grads.clear();
-        self.body_grads.resize(nets.critic.body.params().len(), 0.0);
+        self.body_grads
+            .resize(nets.net.critic.body.params().len(), 0.0);
         self.head_grads.clear();
-        self.head_grads.resize(nets.critic.head.params().len(), 0.0);
+        self.head_grads
+            .resize(nets.net.critic.head.params().len(), 0.0);
         let grads = Some((
             self.body_grads.as_mut_slice(),
             self.head_grads.as_mut_slice(),
         ));
-        nets.critic
+        nets.net
+            .critic
             .backward(&mut self.critic, &d_q, grads, None, Par::Seq);
         Ok(())
     }
 
     /// The actor's gradients on rows `r`: ascend Q(s, mu(s)); only the action gradient flows
     /// back from the critic.
-    fn actor_step(&mut self, nets: &Nets<'_>, b: &Transitions, r: &Range<usize>) -> Result<()> {
-        let od = nets.actor.observation_dim();
+    fn actor_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
+        let od = nets.net.actor.observation_dim();
         let (obs, phases) = (rows(&b.obs, od, r), &b.phases[r.clone()]);
         self.actions.clear();
-        self.actions.extend_from_slice(nets.actor.forward(
+        self.actions.extend_from_slice(nets.net.actor.forward(
             obs,
             phases,
             r.len(),
             &mut self.actor,
             Par::Seq,
         )?);
-        nets.critic
+        nets.net
+            .critic
             .forward(obs, &self.actions, phases, &mut self.critic, Par::Seq)?;
         let d_q = vec![-nets.scale; r.len()];
-        nets.critic.backward(
+        nets.net.critic.backward(
             &mut self.critic,
             &d_q,
             None,
@@ -285,8 +268,8 @@ impl Shard {
             Par::Seq,
         );
         self.actor_grads.clear();
-        self.actor_grads.resize(nets.actor.params().len(), 0.0);
-        nets.actor.backward(
+        self.actor_grads.resize(nets.net.actor.params().len(), 0.0);
+        nets.net.actor.backward(
             &mut self.actor,
             &self.d_actions,
             Some(&mut self.actor_grads),
@@ -338,10 +321,7 @@ fn reduce(shards: &mut [Shard], field: fn(&mut Shard) -> &mut Vec<f32>) {
 pub struct Ddpg {
     /// Hyperparameters.
     pub config: DdpgConfig,
-    actor: Mlp<f32>,
-    actor_target: Mlp<f32>,
-    critic: Critic,
-    critic_target: Critic,
+    net: Networks,
     actor_opt: Adam<f32>,
     critic_body_opt: Adam<f32>,
     critic_head_opt: Adam<f32>,
@@ -394,10 +374,12 @@ impl Ddpg {
             actor_opt: Adam::new(actor.params().len(), config.actor_lr),
             critic_body_opt: Adam::new(critic.body.params().len(), config.critic_lr),
             critic_head_opt: Adam::new(critic.head.params().len(), config.critic_lr),
-            actor_target: actor.clone(),
-            critic_target: critic.clone(),
-            actor,
-            critic,
+            net: Networks {
+                actor_target: actor.clone(),
+                critic_target: critic.clone(),
+                actor,
+                critic,
+            },
             config,
             shards: Vec::new(),
         })
@@ -405,20 +387,17 @@ impl Ddpg {
 
     /// The actor, for export.
     pub fn actor(&self) -> &Mlp<f32> {
-        &self.actor
+        &self.net.actor
     }
 
     /// One learning step on `batch`; returns the critic's mean squared TD error before the step.
-    pub fn update(&mut self, batch: &Transitions, par: Par) -> Result<f32> {
+    pub fn update(&mut self, batch: &Batch, par: Par) -> Result<f32> {
         let n = batch.len();
         let threads = threads_of(par).clamp(1, n.max(1));
         self.shards.resize_with(threads, Shard::default);
         let (gamma, scale) = (self.config.gamma, 1.0 / n as f32);
         let nets = Nets {
-            actor: &self.actor,
-            actor_target: &self.actor_target,
-            critic: &self.critic,
-            critic_target: &self.critic_target,
+            net: &self.net,
             gamma,
             scale,
         };
@@ -427,43 +406,46 @@ impl Ddpg {
         reduce(&mut self.shards, |s| &mut s.body_grads);
         reduce(&mut self.shards, |s| &mut s.head_grads);
         let first = &self.shards[0];
-        self.critic_body_opt
-            .step(self.critic.body.params_mut(), &first.body_grads, threads);
-        self.critic_head_opt
-            .step(self.critic.head.params_mut(), &first.head_grads, threads);
+        self.critic_body_opt.step(
+            self.net.critic.body.params_mut(),
+            &first.body_grads,
+            threads,
+        );
+        self.critic_head_opt.step(
+            self.net.critic.head.params_mut(),
+            &first.head_grads,
+            threads,
+        );
 
         let nets = Nets {
-            actor: &self.actor,
-            actor_target: &self.actor_target,
-            critic: &self.critic,
-            critic_target: &self.critic_target,
+            net: &self.net,
             gamma,
             scale,
         };
         each_shard(&mut self.shards, n, |s, r| s.actor_step(&nets, batch, r))?;
         reduce(&mut self.shards, |s| &mut s.actor_grads);
         self.actor_opt.step(
-            self.actor.params_mut(),
+            self.net.actor.params_mut(),
             &self.shards[0].actor_grads,
             threads,
         );
 
         let tau = self.config.tau;
         soft_update(
-            self.actor_target.params_mut(),
-            self.actor.params(),
+            self.net.actor_target.params_mut(),
+            self.net.actor.params(),
             tau,
             threads,
         );
         soft_update(
-            self.critic_target.body.params_mut(),
-            self.critic.body.params(),
+            self.net.critic_target.body.params_mut(),
+            self.net.critic.body.params(),
             tau,
             threads,
         );
         soft_update(
-            self.critic_target.head.params_mut(),
-            self.critic.head.params(),
+            self.net.critic_target.head.params_mut(),
+            self.net.critic.head.params(),
             tau,
             threads,
         );
@@ -477,12 +459,12 @@ mod tests {
     use rand::SeedableRng;
     use rand::rngs::Xoshiro256PlusPlus;
 
-    fn batch(n: usize) -> Transitions {
+    fn batch(n: usize) -> Batch {
         let obs: Vec<f32> = (0..n * 3).map(|i| ((i * 7) % 11) as f32 / 11.0).collect();
         let actions: Vec<f32> = (0..n * 2)
             .map(|i| ((i * 5) % 9) as f32 / 9.0 - 0.5)
             .collect();
-        Transitions {
+        Batch {
             rewards: (0..n).map(|i| obs[3 * i] - 0.5 * actions[2 * i]).collect(),
             obs,
             actions,

@@ -57,6 +57,18 @@ pub struct ReplayBuffer {
     done: Vec<f32>,
 }
 
+impl Batch {
+    /// Transitions in the batch.
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    /// Whether it is empty.
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+}
+
 impl ReplayBuffer {
     /// An empty buffer for `capacity` transitions (at least 1).
     pub fn new(capacity: usize, obs_dim: usize, action_dim: usize) -> Self {

@@ -432,6 +432,14 @@ pub fn random_row(env: &EnvSpec, episodes: usize) -> Result<EvalStats> {
     evaluate(&mut e, None, episodes, EVAL_SEED)
 }
 
+/// A row's first cell: `R 8:8,pi:0` or `0.6`.
+fn row_label(env: &EnvSpec) -> String {
+    match env {
+        EnvSpec::Freeway { setting } => format!("R {setting}"),
+        EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
+    }
+}
+
 /// The markdown table.
 pub fn markdown(
     table: Table,
@@ -459,10 +467,7 @@ pub fn markdown(
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for (row, env) in table.rows().iter().enumerate() {
-        let label = match env {
-            EnvSpec::Freeway { setting } => format!("R {setting}"),
-            EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
-        };
+        let label = row_label(env);
         let r = random_row(env, size.episodes)?;
         let cells: Vec<String> = VARIANTS
             .iter()
@@ -489,10 +494,7 @@ pub fn markdown(
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|");
     for (row, env) in table.rows().iter().enumerate() {
-        let label = match env {
-            EnvSpec::Freeway { setting } => format!("R {setting}"),
-            EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
-        };
+        let label = row_label(env);
         let p = paper(table, row);
         let _ = writeln!(
             s,
