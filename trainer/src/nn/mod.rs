@@ -13,6 +13,7 @@
 mod adam;
 mod dense;
 mod gemm;
+mod gru;
 mod mlp;
 mod scalar;
 
@@ -20,5 +21,6 @@ pub use adam::Adam;
 pub use dense::{DenseShape, PhaseMix};
 pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
+pub use gru::{GruCache, GruShape};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
 pub use scalar::Scalar;
