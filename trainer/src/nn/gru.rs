@@ -200,12 +200,17 @@ impl GruShape {
             );
             let mut d_r = vec![T::from_f32(0.0); batch * h_w];
             let mut d_x = vec![T::from_f32(0.0); batch * i_w];
-            for s in 0..batch {
-                let row = &d_in[s * (h_w + i_w)..(s + 1) * (h_w + i_w)];
-                for j in 0..h_w {
-                    let k = s * h_w + j;
-                    d_r[k] = row[j] * h[k] * r[k] * (one - r[k]);
-                    d_h_prev[k] += row[j] * r[k];
+            // The candidate read r * h: split its input gradient between r, h and x.
+            for (s, row) in d_in.chunks_exact(h_w + i_w).enumerate() {
+                let at = s * h_w..(s + 1) * h_w;
+                let terms = d_r[at.clone()]
+                    .iter_mut()
+                    .zip(&mut d_h_prev[at.clone()])
+                    .zip(&h[at.clone()])
+                    .zip(&r[at]);
+                for ((((dr, dh), &hv), &rv), &g) in terms.zip(&row[..h_w]) {
+                    *dr = g * hv * rv * (one - rv);
+                    *dh += g * rv;
                 }
                 d_x[s * i_w..(s + 1) * i_w].copy_from_slice(&row[h_w..]);
             }
