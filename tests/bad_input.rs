@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use phaserl::export::{Head, Variant};
-use phaserl::runtime::{Error, Policy, Workspace};
+use phaserl::runtime::{Error, Policy, RecurrentState, Workspace};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use std::sync::OnceLock;
@@ -25,6 +25,7 @@ fn seeds() -> &'static Vec<Vec<u8>> {
             .1,
             random_policy(Variant::InputSinCos, &[4, 7, 2], Head::Actor, true, 2).1,
             random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 3).1,
+            recurrent_policy(),
         ]
     })
 }
@@ -54,13 +55,45 @@ fn crc32fast_hash(data: &[u8]) -> u32 {
     !crc
 }
 
-/// Loads `bytes`; when it loads, acts on a fixed observation. Must never panic.
+/// A small recurrent policy: a phase-functioned GRU then a dense layer.
+fn recurrent_policy() -> Vec<u8> {
+    use phaserl::export::{Activation, Provenance};
+    use phaserl::trainer::nn::RecurrentNet;
+    use phaserl::trainer::policy_file::{PolicyMeta, encode_recurrent};
+    let net = RecurrentNet::<f32>::new(
+        Variant::Functioned { control_points: 4 },
+        3,
+        4,
+        &[2],
+        &[Activation::Linear],
+        &mut rng(4),
+    )
+    .unwrap();
+    let meta = PolicyMeta {
+        head: Head::QValues,
+        action_bounds: None,
+        estimator: None,
+        provenance: Provenance {
+            environment: "t",
+            algorithm: "t",
+            seed: 0,
+            training_steps: 0,
+            trainer_version: "t",
+        },
+    };
+    encode_recurrent(&net, &meta).unwrap()
+}
+
+/// Loads `bytes`; when it loads, steps it twice on a fixed observation. Must never panic.
 fn exercise(bytes: &[u8]) -> bool {
     let mut ws = Workspace::<64>::new();
+    let mut state = RecurrentState::<64>::new();
     match Policy::load(bytes, &ws) {
         Ok(p) => {
             let obs = vec![0.5f32; p.network().observation_dim()];
             let _ = p.act(&mut ws, &obs, 1.0);
+            let _ = p.step(&mut ws, &mut state, &obs, 1.0);
+            let _ = p.step(&mut ws, &mut state, &obs, 2.0);
             true
         }
         Err(_) => false,
@@ -86,7 +119,7 @@ fn mutations() -> impl Strategy<Value = (usize, Vec<Mutation>, bool)> {
         )
             .prop_map(|(at, junk)| Mutation::Splice { at, junk }),
     ];
-    (0usize..3, proptest::collection::vec(m, 1..4), any::<bool>())
+    (0usize..4, proptest::collection::vec(m, 1..4), any::<bool>())
 }
 
 fn apply(mut b: Vec<u8>, ms: &[Mutation]) -> Vec<u8> {
@@ -203,14 +236,15 @@ fn wild_observations_and_phases_never_panic() {
     runner
         .run(
             &(
-                0usize..3,
+                0usize..4,
                 proptest::collection::vec(wild_f32(), 0..9),
                 wild_f32(),
             ),
             |(which, obs, phase)| {
                 let p = &policies[which];
                 let mut ws = Workspace::<64>::new();
-                match p.act(&mut ws, &obs, phase) {
+                let mut state = RecurrentState::<64>::new();
+                match p.step(&mut ws, &mut state, &obs, phase) {
                     Ok(d) => {
                         prop_assert!(obs.iter().all(|v| v.is_finite()) && phase.is_finite());
                         prop_assert!(d.outputs.iter().all(|v| v.is_finite()));

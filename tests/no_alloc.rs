@@ -99,3 +99,50 @@ fn ten_thousand_actions_allocate_nothing() {
         );
     }
 }
+
+#[test]
+fn a_recurrent_episode_allocates_nothing() {
+    use phaserl::export::{Activation, Provenance};
+    use phaserl::runtime::RecurrentState;
+    use phaserl::trainer::nn::RecurrentNet;
+    use phaserl::trainer::policy_file::{PolicyMeta, encode_recurrent};
+    let net = RecurrentNet::<f32>::new(
+        Variant::Functioned { control_points: 4 },
+        10,
+        8,
+        &[8, 5],
+        &[Activation::Relu, Activation::Linear],
+        &mut rng(3),
+    )
+    .unwrap();
+    let meta = PolicyMeta {
+        head: Head::QValues,
+        action_bounds: None,
+        estimator: None,
+        provenance: Provenance {
+            environment: "t",
+            algorithm: "t",
+            seed: 0,
+            training_steps: 0,
+            trainer_version: "t",
+        },
+    };
+    let bytes = encode_recurrent(&net, &meta).unwrap();
+    let obs: Vec<f32> = (0..10).map(|j| j as f32 * 0.1).collect();
+    let (checksum, allocations) = count(|| {
+        let mut ws = Workspace::<64>::new();
+        let mut state = RecurrentState::<8>::new();
+        let policy = Policy::load(&bytes, &ws).unwrap();
+        let mut checksum = 0.0f32;
+        for step in 0..1000 {
+            checksum += policy
+                .step(&mut ws, &mut state, &obs, step as f32 * 0.05)
+                .unwrap()
+                .outputs[0];
+        }
+        state.reset();
+        checksum
+    });
+    assert!(checksum.is_finite());
+    assert_eq!(allocations, 0, "a recurrent episode allocated");
+}

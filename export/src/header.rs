@@ -67,6 +67,8 @@ pub enum Activation {
     Relu,
     /// The hyperbolic tangent.
     Tanh,
+    /// The logistic function, computed as `(1 + tanh(x / 2)) / 2` (a GRU's gates use it).
+    Sigmoid,
 }
 
 impl Activation {
@@ -76,6 +78,7 @@ impl Activation {
             Activation::Linear => "linear",
             Activation::Relu => "relu",
             Activation::Tanh => "tanh",
+            Activation::Sigmoid => "sigmoid",
         }
     }
 }
@@ -89,6 +92,61 @@ pub struct DenseSpec {
     pub outputs: u32,
     /// Non-linearity applied to the outputs.
     pub activation: Activation,
+}
+
+/// One GRU layer (the paper's equation 4): update, reset and candidate gates, each
+/// `hidden x (hidden + inputs)` weights acting on `[h, x]` plus `hidden` biases, per control
+/// point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GruSpec {
+    /// Input width.
+    pub inputs: u32,
+    /// Hidden (and output) width.
+    pub hidden: u32,
+}
+
+/// One layer of the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LayerSpec {
+    /// A dense layer.
+    Dense(DenseSpec),
+    /// A GRU layer; its output is its new hidden state.
+    Gru(GruSpec),
+}
+
+impl LayerSpec {
+    /// Input width.
+    pub fn inputs(&self) -> usize {
+        match self {
+            LayerSpec::Dense(d) => d.inputs as usize,
+            LayerSpec::Gru(g) => g.inputs as usize,
+        }
+    }
+
+    /// Output width.
+    pub fn outputs(&self) -> usize {
+        match self {
+            LayerSpec::Dense(d) => d.outputs as usize,
+            LayerSpec::Gru(g) => g.hidden as usize,
+        }
+    }
+
+    /// Values of runtime buffer the layer needs: its outputs, or for a GRU the joined `[h, x]`
+    /// and two gates (`3 hidden + inputs`).
+    pub fn buffer_width(&self) -> usize {
+        match self {
+            LayerSpec::Dense(d) => d.outputs as usize,
+            LayerSpec::Gru(g) => 3 * g.hidden as usize + g.inputs as usize,
+        }
+    }
+
+    /// Hidden-state values the layer keeps between steps.
+    pub fn state_len(&self) -> usize {
+        match self {
+            LayerSpec::Dense(_) => 0,
+            LayerSpec::Gru(g) => g.hidden as usize,
+        }
+    }
 }
 
 /// What the network's outputs mean.
@@ -143,8 +201,8 @@ pub struct Header<'a> {
     pub observation_dim: u32,
     /// Whether the payload holds a per-entry mean and standard deviation for the observation.
     pub observation_norm: bool,
-    /// The dense layers, input to output.
-    pub layers: heapless::Vec<DenseSpec, MAX_LAYERS>,
+    /// The layers, input to output.
+    pub layers: heapless::Vec<LayerSpec, MAX_LAYERS>,
     /// The phase estimator, if the device computes the phase from the observation.
     pub estimator: Option<EstimatorSpec>,
     /// Where the weights came from.
@@ -160,7 +218,12 @@ impl Header<'_> {
 
     /// Width of the network's output.
     pub fn network_outputs(&self) -> usize {
-        self.layers.last().map_or(0, |l| l.outputs as usize)
+        self.layers.last().map_or(0, LayerSpec::outputs)
+    }
+
+    /// Hidden-state values a recurrent network keeps between steps (0 for a feed-forward one).
+    pub fn state_len(&self) -> usize {
+        self.layers.iter().map(LayerSpec::state_len).sum()
     }
 
     /// The widest activation vector the network produces, input included: the capacity a
@@ -168,7 +231,7 @@ impl Header<'_> {
     pub fn max_width(&self) -> usize {
         self.layers
             .iter()
-            .map(|l| l.outputs as usize)
+            .map(LayerSpec::buffer_width)
             .fold(self.network_inputs(), usize::max)
     }
 
@@ -180,19 +243,23 @@ impl Header<'_> {
             return Err(Shape("observation width is zero"));
         }
         let first = self.layers.first().ok_or(Shape("network has no layers"))?;
-        if first.inputs as usize != self.network_inputs() {
+        if first.inputs() != self.network_inputs() {
             return Err(Shape(
                 "first layer's inputs differ from observation plus phase inputs",
             ));
         }
         for pair in self.layers.windows(2) {
-            if pair[0].outputs != pair[1].inputs {
+            if pair[0].outputs() != pair[1].inputs() {
                 return Err(Shape(
                     "a layer's inputs differ from the previous layer's outputs",
                 ));
             }
         }
-        if self.layers.iter().any(|l| l.inputs == 0 || l.outputs == 0) {
+        if self
+            .layers
+            .iter()
+            .any(|l| l.inputs() == 0 || l.outputs() == 0)
+        {
             return Err(Shape("a layer has zero width"));
         }
         if let Some(est) = &self.estimator {

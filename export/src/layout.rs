@@ -3,15 +3,32 @@
 
 use core::ops::Range;
 
-use crate::{Error, Head, Header, MAX_LAYERS, Result};
+use crate::{Error, Head, Header, LayerSpec, MAX_LAYERS, Result};
 
-/// Ranges (in f32 units) of one layer's arrays inside the payload.
+/// Ranges (in f32 units) of one weight set's arrays inside the payload: a dense layer, or one
+/// gate of a GRU.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct LayerLayout {
+pub struct GateLayout {
     /// `weights[control point][output][input]`, row-major.
     pub weights: Range<usize>,
     /// `bias[control point][output]`.
     pub bias: Range<usize>,
+}
+
+/// Where one layer's arrays sit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LayerLayout {
+    /// A dense layer.
+    Dense(GateLayout),
+    /// A GRU: its update, reset and candidate gates, each over `[h, x]`.
+    Gru {
+        /// Update gate `z`.
+        z: GateLayout,
+        /// Reset gate `r`.
+        r: GateLayout,
+        /// Candidate `h~`.
+        h: GateLayout,
+    },
 }
 
 /// Ranges (in f32 units) of every array in the payload.
@@ -67,13 +84,29 @@ impl Layout {
             Head::QValues => (None, None),
         };
         let cps = header.variant.control_points();
+        let mut gate = |outputs: usize, inputs: usize| -> Result<GateLayout> {
+            let weights = at.take(product(cps, product(outputs, inputs)?)?)?;
+            let bias = at.take(product(cps, outputs)?)?;
+            Ok(GateLayout { weights, bias })
+        };
         let mut layers = heapless::Vec::new();
         for l in &header.layers {
-            let per_cp = product(l.outputs as usize, l.inputs as usize)?;
-            let weights = at.take(product(cps, per_cp)?)?;
-            let bias = at.take(product(cps, l.outputs as usize)?)?;
+            let layout = match l {
+                LayerSpec::Dense(d) => {
+                    LayerLayout::Dense(gate(d.outputs as usize, d.inputs as usize)?)
+                }
+                LayerSpec::Gru(g) => {
+                    let (h, i) = (g.hidden as usize, g.inputs as usize);
+                    let joined = h.checked_add(i).ok_or(Error::Shape("payload too large"))?;
+                    LayerLayout::Gru {
+                        z: gate(h, joined)?,
+                        r: gate(h, joined)?,
+                        h: gate(h, joined)?,
+                    }
+                }
+            };
             layers
-                .push(LayerLayout { weights, bias })
+                .push(layout)
                 .map_err(|_| Error::Shape("too many layers"))?;
         }
         Ok(Layout {

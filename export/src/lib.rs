@@ -13,19 +13,21 @@ pub use error::{Error, Result};
 #[cfg(feature = "std")]
 pub use file::encode_to_vec;
 pub use file::{PolicyFile, encode, encoded_len};
-pub use header::{Activation, DenseSpec, EstimatorSpec, Head, Header, Provenance, Variant};
-pub use layout::{LayerLayout, Layout};
+pub use header::{
+    Activation, DenseSpec, EstimatorSpec, GruSpec, Head, Header, LayerSpec, Provenance, Variant,
+};
+pub use layout::{GateLayout, LayerLayout, Layout};
 pub use view::F32s;
 
 /// The four bytes every policy file starts with.
 pub const MAGIC: [u8; 4] = *b"PHRL";
 /// The format version this crate writes and the only one it reads.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes before the header: magic, version, flags, header length, payload length.
 pub const PREAMBLE_LEN: usize = 16;
 /// Bytes of the trailing CRC-32.
 pub const CHECKSUM_LEN: usize = 4;
-/// Most dense layers a file may describe (the header is decoded without an allocator).
+/// Most layers a file may describe (the header is decoded without an allocator).
 pub const MAX_LAYERS: usize = 16;
 /// Most control points a phase-functioned network may have.
 pub const MAX_CONTROL_POINTS: u16 = 64;

@@ -1,26 +1,26 @@
 //! The policy file format: round trips and every kind of rejection.
 
 use phaserl_export::{
-    Activation, DenseSpec, Error, Head, Header, Layout, PolicyFile, Provenance, Variant, encode,
-    encode_to_vec, encoded_len,
+    Activation, DenseSpec, Error, GruSpec, Head, Header, LayerLayout, LayerSpec, Layout,
+    PolicyFile, Provenance, Variant, encode, encode_to_vec, encoded_len,
 };
 
 fn header(variant: Variant, head: Head, norm: bool) -> Header<'static> {
     let extra = variant.extra_inputs() as u32;
     let mut layers = heapless::Vec::new();
     layers
-        .push(DenseSpec {
+        .push(LayerSpec::Dense(DenseSpec {
             inputs: 3 + extra,
             outputs: 4,
             activation: Activation::Relu,
-        })
+        }))
         .unwrap();
     layers
-        .push(DenseSpec {
+        .push(LayerSpec::Dense(DenseSpec {
             inputs: 4,
             outputs: 2,
             activation: Activation::Tanh,
-        })
+        }))
         .unwrap();
     Header {
         variant,
@@ -82,7 +82,10 @@ fn round_trip_every_variant_and_head() {
                 let f = PolicyFile::parse(&bytes).unwrap();
                 assert_eq!(f.header(), &h);
                 assert_eq!(f.payload().iter().collect::<Vec<_>>(), p);
-                let w = &f.layout().layers[0].weights;
+                let LayerLayout::Dense(l0) = &f.layout().layers[0] else {
+                    panic!("dense")
+                };
+                let w = &l0.weights;
                 assert_eq!(
                     w.len(),
                     variant.control_points() * 4 * (3 + variant.extra_inputs())
@@ -128,7 +131,7 @@ fn rejections() {
         PolicyFile::parse(&b).unwrap_err(),
         Error::UnsupportedVersion {
             found: 9,
-            supported: 1
+            supported: 2
         }
     );
     for n in [0, 3, 15, 16, 40, good.len() - 1] {
@@ -173,7 +176,11 @@ fn rejections() {
 #[test]
 fn inconsistent_headers_are_refused_when_writing() {
     let mut h = header(Variant::NoPhase, Head::QValues, false);
-    h.layers[1].inputs = 5;
+    h.layers[1] = LayerSpec::Dense(DenseSpec {
+        inputs: 5,
+        outputs: 2,
+        activation: Activation::Tanh,
+    });
     assert!(matches!(
         encode_to_vec(&h, &[0.0; 64]),
         Err(Error::Shape(_))
@@ -193,4 +200,53 @@ fn inconsistent_headers_are_refused_when_writing() {
     let low = Layout::of(&h).unwrap().action_low.unwrap();
     p[low.start] = 5.0;
     assert!(matches!(encode_to_vec(&h, &p), Err(Error::Value(_))));
+}
+
+#[test]
+fn gru_layers_round_trip_with_their_gate_layout() {
+    let mut layers = heapless::Vec::new();
+    layers
+        .push(LayerSpec::Gru(GruSpec {
+            inputs: 4,
+            hidden: 3,
+        }))
+        .unwrap();
+    layers
+        .push(LayerSpec::Dense(DenseSpec {
+            inputs: 3,
+            outputs: 2,
+            activation: Activation::Linear,
+        }))
+        .unwrap();
+    let h = Header {
+        layers,
+        observation_dim: 3,
+        ..header(Variant::InputPhase, Head::QValues, false)
+    };
+    let layout = Layout::of(&h).unwrap();
+    let LayerLayout::Gru { z, r, h: c } = &layout.layers[0] else {
+        panic!("gru layout")
+    };
+    // Each gate: 3 x (3 + 4) weights then 3 biases, in the order z, r, h.
+    assert_eq!((z.weights.clone(), z.bias.clone()), (0..21, 21..24));
+    assert_eq!(
+        (
+            r.weights.clone(),
+            r.bias.clone(),
+            c.weights.clone(),
+            c.bias.clone()
+        ),
+        (24..45, 45..48, 48..69, 69..72)
+    );
+    assert_eq!(h.state_len(), 3);
+    assert_eq!(h.max_width(), 3 * 3 + 4);
+    let bytes = encode_to_vec(&h, &payload(&h)).unwrap();
+    assert_eq!(PolicyFile::parse(&bytes).unwrap().header(), &h);
+    // A GRU whose input does not match the observation is refused.
+    let mut bad = h.clone();
+    bad.layers[0] = LayerSpec::Gru(GruSpec {
+        inputs: 3,
+        hidden: 3,
+    });
+    assert!(matches!(encode_to_vec(&bad, &[]), Err(Error::Shape(_))));
 }

@@ -8,7 +8,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phaserl_export::{
-    Activation, DenseSpec, Head, Header, Layout, Provenance, Variant, encode_to_vec,
+    Activation, DenseSpec, Head, Header, LayerLayout, LayerSpec, Layout, Provenance, Variant,
+    encode_to_vec,
 };
 use phaserl_runtime::{Policy, Workspace, layers::dot};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -25,11 +26,11 @@ fn actor(variant: Variant) -> Vec<u8> {
             Activation::Relu
         };
         layers
-            .push(DenseSpec {
+            .push(LayerSpec::Dense(DenseSpec {
                 inputs: pair[0],
                 outputs: pair[1],
                 activation,
-            })
+            }))
             .unwrap();
     }
     let header = Header {
@@ -92,9 +93,12 @@ fn bench(c: &mut Criterion) {
         .iter()
         .zip(&file.layout().layers)
         .flat_map(|(spec, l)| {
+            let LayerLayout::Dense(l) = l else {
+                unreachable!("the bench actor is dense")
+            };
             let w = file.array(&l.weights).as_bytes();
-            w.chunks_exact(spec.inputs as usize * 4)
-                .map(move |r| (r, spec.inputs as usize))
+            w.chunks_exact(spec.inputs() * 4)
+                .map(move |r| (r, spec.inputs()))
         })
         .collect();
     let x = vec![0.5f32; 400];

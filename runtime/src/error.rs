@@ -30,6 +30,15 @@ pub enum Error {
         /// Width the workspace has.
         capacity: usize,
     },
+    /// A recurrent policy needs a hidden state of `needed` values; the one given holds
+    /// `capacity` (a feed-forward call gives none).
+    #[error("policy keeps {needed} hidden-state values, the state given holds {capacity}")]
+    StateCapacity {
+        /// Values the policy keeps.
+        needed: usize,
+        /// Values the given state holds.
+        capacity: usize,
+    },
     /// The network produced NaN or infinity (its weights overflowed on this input).
     #[error("network output is not finite")]
     NonFiniteOutput,

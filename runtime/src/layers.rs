@@ -47,6 +47,7 @@ pub fn activate(activation: Activation, x: f32) -> f32 {
             }
         }
         Activation::Tanh => libm::tanhf(x),
+        Activation::Sigmoid => (1.0 + libm::tanhf(x * 0.5)) * 0.5,
     }
 }
 

@@ -4,12 +4,14 @@
 #![forbid(unsafe_code)]
 
 mod error;
+pub mod gru;
 pub mod layers;
 pub mod mlp;
 pub mod phase;
 pub mod policy;
 
 pub use error::{Error, Result};
+pub use gru::RecurrentState;
 pub use mlp::{Mlp, Workspace};
 pub use phase::{ControlPoints, PhaseFunction};
 pub use phaserl_export as export;

@@ -1,8 +1,9 @@
 //! The phase-functioned multi-layer perceptron (and its plain special case), evaluated over a
 //! policy file's bytes into a caller-owned [`Workspace`].
 
-use phaserl_export::{PolicyFile, Variant};
+use phaserl_export::{Activation, GateLayout, LayerLayout, LayerSpec, PolicyFile, Variant};
 
+use crate::gru::GruWeights;
 use crate::layers::DenseWeights;
 use crate::phase::{self, PhaseFunction};
 use crate::{Error, Result};
@@ -90,15 +91,47 @@ impl<'a> Mlp<'a> {
         Ok(())
     }
 
-    fn layer(&self, i: usize) -> Option<DenseWeights<'a>> {
+    /// Hidden-state values the network keeps between steps (0 for a feed-forward network).
+    pub fn state_len(&self) -> usize {
+        self.file.header().state_len()
+    }
+
+    fn gate(
+        &self,
+        g: &GateLayout,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+    ) -> DenseWeights<'a> {
+        DenseWeights {
+            weights: self.file.array(&g.weights),
+            bias: self.file.array(&g.bias),
+            inputs,
+            outputs,
+            activation,
+        }
+    }
+
+    fn layer(&self, i: usize) -> Option<Layer<'a>> {
         let spec = self.file.header().layers.get(i)?;
         let layout = self.file.layout().layers.get(i)?;
-        Some(DenseWeights {
-            weights: self.file.array(&layout.weights),
-            bias: self.file.array(&layout.bias),
-            inputs: spec.inputs as usize,
-            outputs: spec.outputs as usize,
-            activation: spec.activation,
+        Some(match (spec, layout) {
+            (LayerSpec::Dense(d), LayerLayout::Dense(g)) => {
+                Layer::Dense(self.gate(g, d.inputs as usize, d.outputs as usize, d.activation))
+            }
+            (LayerSpec::Gru(s), LayerLayout::Gru { z, r, h }) => {
+                let (hw, iw) = (s.hidden as usize, s.inputs as usize);
+                let [za, ra, ha] = GruWeights::GATES;
+                Layer::Gru(GruWeights {
+                    z: self.gate(z, hw + iw, hw, za),
+                    r: self.gate(r, hw + iw, hw, ra),
+                    h: self.gate(h, hw + iw, hw, ha),
+                    inputs: iw,
+                    hidden: hw,
+                })
+            }
+            // The layout is computed from the header, so the kinds always agree.
+            _ => return None,
         })
     }
 
@@ -131,14 +164,28 @@ impl<'a> Mlp<'a> {
         Ok(expected + n)
     }
 
-    /// Runs the network on `obs` at `phase` and returns its outputs, which live in `workspace`.
+    /// Runs a feed-forward network on `obs` at `phase` and returns its outputs, which live in
+    /// `workspace`. A recurrent network needs [`step`](Self::step).
     pub fn forward<'w, const N: usize>(
         &self,
         workspace: &'w mut Workspace<N>,
         obs: &[f32],
         phase: f32,
     ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, obs, phase)
+        self.forward_with_spare(workspace, &mut [], obs, phase)
+            .map(|(out, _)| out)
+    }
+
+    /// One step of a recurrent (or feed-forward) network: like [`forward`](Self::forward), and
+    /// the GRU layers read and update `state` (zero it at an episode's start).
+    pub fn step<'w, const N: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        state: &mut [f32],
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<&'w [f32]> {
+        self.forward_with_spare(workspace, state, obs, phase)
             .map(|(out, _)| out)
     }
 
@@ -146,10 +193,18 @@ impl<'a> Mlp<'a> {
     pub(crate) fn forward_with_spare<'w, const N: usize>(
         &self,
         workspace: &'w mut Workspace<N>,
+        state: &mut [f32],
         obs: &[f32],
         phase: f32,
     ) -> Result<(&'w [f32], &'w mut [f32; N])> {
         self.check_capacity(workspace)?;
+        let needed = self.state_len();
+        if state.len() < needed {
+            return Err(Error::StateCapacity {
+                needed,
+                capacity: state.len(),
+            });
+        }
         let cps = match &self.phase {
             Some(pf) => Some(pf.eval(phase)?),
             None => None,
@@ -157,14 +212,25 @@ impl<'a> Mlp<'a> {
         let Workspace { front, back } = workspace;
         let mut width = self.stage_input(obs, phase, front)?;
         let (mut src, mut dst) = (front, back);
-        let mut i = 0;
+        let (mut i, mut state_at) = (0, 0);
         while let Some(layer) = self.layer(i) {
-            let (x, y) = (&src[..width], &mut dst[..layer.outputs]);
-            match &cps {
-                Some(cps) => layer.forward_phase(cps, x, y),
-                None => layer.forward(x, y),
+            match layer {
+                Layer::Dense(l) => {
+                    let (x, y) = (&src[..width], &mut dst[..l.outputs]);
+                    match &cps {
+                        Some(cps) => l.forward_phase(cps, x, y),
+                        None => l.forward(x, y),
+                    }
+                    width = l.outputs;
+                }
+                Layer::Gru(g) => {
+                    let (x, spare) = src.split_at_mut(width);
+                    let h = &mut state[state_at..state_at + g.hidden];
+                    g.step(cps.as_ref(), x, h, &mut dst[..], spare);
+                    state_at += g.hidden;
+                    width = g.hidden;
+                }
             }
-            width = layer.outputs;
             core::mem::swap(&mut src, &mut dst);
             i += 1;
         }
@@ -174,6 +240,12 @@ impl<'a> Mlp<'a> {
         }
         Ok((out, dst))
     }
+}
+
+/// One layer, as the forward pass reads it.
+enum Layer<'a> {
+    Dense(DenseWeights<'a>),
+    Gru(GruWeights<'a>),
 }
 
 /// Observation normalisation, `(x - mean) / std`: the one definition the trainer uses too.

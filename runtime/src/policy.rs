@@ -2,6 +2,7 @@
 
 use phaserl_export::{Head, PolicyFile};
 
+use crate::gru::RecurrentState;
 use crate::mlp::{Mlp, Workspace};
 use crate::{Error, Result};
 
@@ -46,14 +47,14 @@ impl<'a> QPolicy<'a> {
         &self.mlp
     }
 
-    /// The greedy action and the Q-values behind it.
-    pub fn act<'w, const N: usize>(
+    fn decide<'w, const N: usize>(
         &self,
         workspace: &'w mut Workspace<N>,
+        state: &mut [f32],
         obs: &[f32],
         phase: f32,
     ) -> Result<Decision<'w>> {
-        let q = self.mlp.forward(workspace, obs, phase)?;
+        let q = self.mlp.step(workspace, state, obs, phase)?;
         Ok(Decision {
             outputs: q,
             action: Action::Discrete(argmax(q)),
@@ -75,14 +76,14 @@ impl<'a> Actor<'a> {
         &self.mlp
     }
 
-    /// The action and the network outputs behind it.
-    pub fn act<'w, const N: usize>(
+    fn decide<'w, const N: usize>(
         &self,
         workspace: &'w mut Workspace<N>,
+        state: &mut [f32],
         obs: &[f32],
         phase: f32,
     ) -> Result<Decision<'w>> {
-        let (y, spare) = self.mlp.forward_with_spare(workspace, obs, phase)?;
+        let (y, spare) = self.mlp.forward_with_spare(workspace, state, obs, phase)?;
         let file = self.mlp.file();
         let layout = file.layout();
         let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high) else {
@@ -140,16 +141,45 @@ impl<'a> Policy<'a> {
         }
     }
 
-    /// The policy's decision for `obs` at `phase`.
+    fn decide<'w, const N: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        state: &mut [f32],
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        match self {
+            Policy::Q(q) => q.decide(workspace, state, obs, phase),
+            Policy::Actor(a) => a.decide(workspace, state, obs, phase),
+        }
+    }
+
+    /// The decision of a feed-forward policy for `obs` at `phase`. A recurrent policy refuses
+    /// with [`Error::StateCapacity`]: it needs [`step`](Self::step).
     pub fn act<'w, const N: usize>(
         &self,
         workspace: &'w mut Workspace<N>,
         obs: &[f32],
         phase: f32,
     ) -> Result<Decision<'w>> {
-        match self {
-            Policy::Q(q) => q.act(workspace, obs, phase),
-            Policy::Actor(a) => a.act(workspace, obs, phase),
-        }
+        self.decide(workspace, &mut [], obs, phase)
+    }
+
+    /// One step of a recurrent policy (feed-forward ones work too and ignore `state`): the
+    /// decision for `obs` at `phase`, with `state` carrying the GRU's memory from the previous
+    /// step. [`RecurrentState::reset`] it at an episode's start.
+    pub fn step<'w, const N: usize, const H: usize>(
+        &self,
+        workspace: &'w mut Workspace<N>,
+        state: &mut RecurrentState<H>,
+        obs: &[f32],
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        self.decide(workspace, &mut state.values, obs, phase)
+    }
+
+    /// Whether the policy keeps a hidden state between steps.
+    pub fn is_recurrent(&self) -> bool {
+        self.network().state_len() > 0
     }
 }

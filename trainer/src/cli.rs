@@ -4,13 +4,15 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use phaserl_export::{Activation, F32s, Head, PolicyFile, Provenance, Variant};
-use phaserl_runtime::{Action, Policy, Workspace};
+use phaserl_export::{
+    Activation, F32s, Head, LayerLayout, LayerSpec, PolicyFile, Provenance, Variant,
+};
+use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::Serialize;
 
-use crate::nn::Mlp;
+use crate::nn::{Mlp, RecurrentNet};
 use crate::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use crate::{Error, Result};
 
@@ -189,6 +191,9 @@ struct InitArgs {
     /// Upper action bound of an actor.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     action_high: f32,
+    /// Make the first hidden layer a GRU (a recurrent policy, as Phase-DRQN's).
+    #[arg(long)]
+    recurrent: bool,
     /// Where to write the policy.
     #[arg(long)]
     out: PathBuf,
@@ -412,17 +417,13 @@ struct InspectArgs {
 struct ActArgs {
     /// The policy file.
     policy: PathBuf,
-    /// The observation, comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        allow_hyphen_values = true,
-        required = true
-    )]
-    obs: Vec<f32>,
-    /// The phase in radians.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    phase: f32,
+    /// The observation, comma-separated; several steps separated by `;` run as one sequence
+    /// from a zero hidden state ("0.1,0.2;0.3,0.4").
+    #[arg(long, allow_hyphen_values = true)]
+    obs: String,
+    /// The phase in radians; with several steps, one per step separated by `;` (or one for all).
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
+    phase: String,
     /// Print one JSON line.
     #[arg(long)]
     json: bool,
@@ -475,8 +476,7 @@ fn init(a: InitArgs) -> Result<()> {
     let mut activations = vec![Activation::from(a.hidden_activation); a.arch.len() - 2];
     activations.push(last);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(a.seed);
-    let mlp = Mlp::<f32>::new(variant, &a.arch, &activations, &mut rng)?;
-    let outputs = mlp.output_dim();
+    let outputs = a.arch[a.arch.len() - 1];
     let (low, high) = (vec![a.action_low; outputs], vec![a.action_high; outputs]);
     let meta = PolicyMeta {
         head,
@@ -490,25 +490,71 @@ fn init(a: InitArgs) -> Result<()> {
             trainer_version: TRAINER_VERSION,
         },
     };
-    let bytes = policy_file::encode(&mlp, &meta)?;
+    let (bytes, parameters) = if a.recurrent {
+        if a.arch.len() < 3 {
+            return Err(Error::Usage(
+                "--recurrent needs a hidden layer to make the GRU (e.g. --arch 10,8,8,5)".into(),
+            ));
+        }
+        let net = RecurrentNet::<f32>::new(
+            variant,
+            a.arch[0],
+            a.arch[1],
+            &a.arch[2..],
+            &activations[1..],
+            &mut rng,
+        )?;
+        (
+            policy_file::encode_recurrent(&net, &meta)?,
+            net.params().len(),
+        )
+    } else {
+        let mlp = Mlp::<f32>::new(variant, &a.arch, &activations, &mut rng)?;
+        (policy_file::encode(&mlp, &meta)?, mlp.params().len())
+    };
     policy_file::write_atomic(&a.out, &bytes)?;
     println!(
-        "wrote {} ({} bytes, {} parameters)",
+        "wrote {} ({} bytes, {parameters} parameters)",
         a.out.display(),
-        bytes.len(),
-        mlp.params().len()
+        bytes.len()
     );
     Ok(())
 }
 
+/// `weights[control point][out][in]` of one weight set.
+type Weights = Vec<Vec<Vec<f32>>>;
+
 #[derive(Serialize)]
-struct LayerJson {
-    #[serde(rename = "in")]
-    inputs: u32,
-    out: u32,
-    activation: &'static str,
-    weights: Vec<Vec<Vec<f32>>>,
-    bias: Vec<Vec<f32>>,
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum LayerJson {
+    Dense {
+        #[serde(rename = "in")]
+        inputs: u32,
+        out: u32,
+        activation: &'static str,
+        weights: Weights,
+        bias: Vec<Vec<f32>>,
+    },
+    /// Each `w*` is `[control point][hidden][hidden + in]`, acting on `[h, x]`.
+    Gru {
+        #[serde(rename = "in")]
+        inputs: u32,
+        hidden: u32,
+        wz: Weights,
+        wr: Weights,
+        wh: Weights,
+        bz: Vec<Vec<f32>>,
+        br: Vec<Vec<f32>>,
+        bh: Vec<Vec<f32>>,
+    },
+}
+
+/// A layer's name in summaries and in `activations`: its activation, or `gru`.
+fn layer_name(l: &LayerSpec) -> &'static str {
+    match l {
+        LayerSpec::Dense(d) => d.activation.name(),
+        LayerSpec::Gru(_) => "gru",
+    }
 }
 
 #[derive(Serialize)]
@@ -606,7 +652,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
             .chain(
                 h.layers
                     .iter()
-                    .map(|l| format!("{} {}", l.outputs, l.activation.name())),
+                    .map(|l| format!("{} {}", l.outputs(), layer_name(l))),
             )
             .collect();
         println!("  layers {}", widths.join(" -> "));
@@ -630,16 +676,34 @@ fn inspect(a: InspectArgs) -> Result<()> {
         .iter()
         .zip(&layout.layers)
         .map(|(spec, l)| {
-            let (inputs, outputs) = (spec.inputs as usize, spec.outputs as usize);
-            LayerJson {
-                inputs: spec.inputs,
-                out: spec.outputs,
-                activation: spec.activation.name(),
-                weights: rows(file.array(&l.weights), outputs * inputs)
+            let (inputs, outputs) = (spec.inputs(), spec.outputs());
+            let weights = |g: &phaserl_export::GateLayout, cols: usize| -> Weights {
+                rows(file.array(&g.weights), outputs * cols)
                     .into_iter()
-                    .map(|cp| cp.chunks(inputs).map(<[f32]>::to_vec).collect())
-                    .collect(),
-                bias: rows(file.array(&l.bias), outputs),
+                    .map(|cp| cp.chunks(cols).map(<[f32]>::to_vec).collect())
+                    .collect()
+            };
+            match (spec, l) {
+                (LayerSpec::Gru(g), LayerLayout::Gru { z, r, h }) => {
+                    let cols = outputs + inputs;
+                    LayerJson::Gru {
+                        inputs: g.inputs,
+                        hidden: g.hidden,
+                        wz: weights(z, cols),
+                        wr: weights(r, cols),
+                        wh: weights(h, cols),
+                        bz: rows(file.array(&z.bias), outputs),
+                        br: rows(file.array(&r.bias), outputs),
+                        bh: rows(file.array(&h.bias), outputs),
+                    }
+                }
+                (_, LayerLayout::Dense(g) | LayerLayout::Gru { z: g, .. }) => LayerJson::Dense {
+                    inputs: inputs as u32,
+                    out: outputs as u32,
+                    activation: layer_name(spec),
+                    weights: weights(g, inputs),
+                    bias: rows(file.array(&g.bias), outputs),
+                },
             }
         })
         .collect();
@@ -652,7 +716,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
         k,
         head: head_name(h.head),
         observation_dim: h.observation_dim,
-        activations: h.layers.iter().map(|l| l.activation.name()).collect(),
+        activations: h.layers.iter().map(layer_name).collect(),
         layers,
         obs_norm: vec_of(&layout.observation_mean)
             .zip(vec_of(&layout.observation_std))
@@ -702,25 +766,57 @@ fn act(a: ActArgs) -> Result<()> {
     let bytes = policy_file::read(&a.policy)?;
     let mut ws = Box::new(Workspace::<CLI_CAPACITY>::new());
     let policy = Policy::load(&bytes, &ws)?;
-    let d = policy.act(&mut ws, &a.obs, a.phase)?;
-    let action = match d.action {
-        Action::Discrete(i) => ActionJson::Discrete(i),
-        Action::Continuous(v) => ActionJson::Continuous(v),
+    let numbers = |s: &str, what: &str| -> Result<Vec<f32>> {
+        s.split(',')
+            .map(|v| {
+                v.trim()
+                    .parse::<f32>()
+                    .map_err(|e| Error::Usage(format!("--{what}: {v:?}: {e}")))
+            })
+            .collect()
     };
-    let line = ActJson {
-        outputs: d.outputs,
-        action,
-    };
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
-        );
-    } else {
-        println!("outputs: {:?}", line.outputs);
-        match line.action {
-            ActionJson::Discrete(i) => println!("action: {i}"),
-            ActionJson::Continuous(v) => println!("action: {v:?}"),
+    let obs = a
+        .obs
+        .split(';')
+        .map(|s| numbers(s, "obs"))
+        .collect::<Result<Vec<_>>>()?;
+    let mut phases = a
+        .phase
+        .split(';')
+        .map(|s| numbers(s, "phase").map(|v| v[0]))
+        .collect::<Result<Vec<_>>>()?;
+    if phases.len() == 1 {
+        phases = vec![phases[0]; obs.len()];
+    }
+    if phases.len() != obs.len() {
+        return Err(Error::Usage(format!(
+            "{} steps of --obs but {} of --phase",
+            obs.len(),
+            phases.len()
+        )));
+    }
+    let mut state = Box::new(RecurrentState::<CLI_CAPACITY>::new());
+    for (o, &p) in obs.iter().zip(&phases) {
+        let d = policy.step(&mut ws, &mut state, o, p)?;
+        let action = match d.action {
+            Action::Discrete(i) => ActionJson::Discrete(i),
+            Action::Continuous(v) => ActionJson::Continuous(v),
+        };
+        let line = ActJson {
+            outputs: d.outputs,
+            action,
+        };
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
+            );
+        } else {
+            println!("outputs: {:?}", line.outputs);
+            match line.action {
+                ActionJson::Discrete(i) => println!("action: {i}"),
+                ActionJson::Continuous(v) => println!("action: {v:?}"),
+            }
         }
     }
     Ok(())

@@ -3,9 +3,9 @@
 use std::io::Write;
 use std::path::Path;
 
-use phaserl_export::{DenseSpec, EstimatorSpec, Head, Header, Provenance};
+use phaserl_export::{DenseSpec, EstimatorSpec, GruSpec, Head, Header, LayerSpec, Provenance};
 
-use crate::nn::Mlp;
+use crate::nn::{DenseShape, Mlp, ObsNorm, RecurrentNet};
 use crate::{Error, Result};
 
 /// The trainer version recorded in every file it writes.
@@ -28,33 +28,79 @@ fn u32_of(v: usize, what: &str) -> Result<u32> {
     u32::try_from(v).map_err(|_| Error::Usage(format!("{what} {v} does not fit a policy file")))
 }
 
+fn dense_spec(l: &DenseShape) -> Result<LayerSpec> {
+    Ok(LayerSpec::Dense(DenseSpec {
+        inputs: u32_of(l.inputs, "layer width")?,
+        outputs: u32_of(l.outputs, "layer width")?,
+        activation: l.activation,
+    }))
+}
+
 /// The policy-file bytes of `mlp`.
 pub fn encode(mlp: &Mlp<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
-    let mut layers = heapless::Vec::new();
-    for l in mlp.layers() {
-        let spec = DenseSpec {
-            inputs: u32_of(l.inputs, "layer width")?,
-            outputs: u32_of(l.outputs, "layer width")?,
-            activation: l.activation,
-        };
-        layers.push(spec).map_err(|_| {
-            Error::Usage(format!(
-                "a policy file holds at most {} layers",
-                phaserl_export::MAX_LAYERS
-            ))
-        })?;
-    }
-    let header = Header {
+    let layers = mlp
+        .layers()
+        .iter()
+        .map(dense_spec)
+        .collect::<Result<Vec<_>>>()?;
+    let net = Network {
         variant: mlp.variant(),
+        observation_dim: mlp.observation_dim(),
+        norm: mlp.norm(),
+        layers,
+        params: mlp.params(),
+    };
+    encode_network(&net, meta)
+}
+
+/// The policy-file bytes of a recurrent network (its GRU first, then its dense layers).
+pub fn encode_recurrent(net: &RecurrentNet<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
+    let g = net.gru();
+    let mut layers = vec![LayerSpec::Gru(GruSpec {
+        inputs: u32_of(g.inputs, "layer width")?,
+        hidden: u32_of(g.hidden, "layer width")?,
+    })];
+    for l in net.head() {
+        layers.push(dense_spec(l)?);
+    }
+    let n = Network {
+        variant: net.variant(),
+        observation_dim: net.observation_dim(),
+        norm: None,
+        layers,
+        params: net.params(),
+    };
+    encode_network(&n, meta)
+}
+
+/// What any network contributes to its file.
+struct Network<'a> {
+    variant: phaserl_export::Variant,
+    observation_dim: usize,
+    norm: Option<&'a ObsNorm>,
+    layers: Vec<LayerSpec>,
+    params: &'a [f32],
+}
+
+fn encode_network(net: &Network<'_>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
+    let too_many = || {
+        Error::Usage(format!(
+            "a policy file holds at most {} layers",
+            phaserl_export::MAX_LAYERS
+        ))
+    };
+    let layers = heapless::Vec::from_slice(&net.layers).map_err(|_| too_many())?;
+    let header = Header {
+        variant: net.variant,
         head: meta.head,
-        observation_dim: u32_of(mlp.observation_dim(), "observation width")?,
-        observation_norm: mlp.norm().is_some(),
+        observation_dim: u32_of(net.observation_dim, "observation width")?,
+        observation_norm: net.norm.is_some(),
         layers,
         estimator: meta.estimator,
         provenance: meta.provenance,
     };
-    let mut payload = Vec::with_capacity(mlp.params().len() + 4 * mlp.observation_dim());
-    if let Some(n) = mlp.norm() {
+    let mut payload = Vec::with_capacity(net.params.len() + 4 * net.observation_dim);
+    if let Some(n) = net.norm {
         payload.extend_from_slice(&n.mean);
         payload.extend_from_slice(&n.std);
     }
@@ -69,7 +115,7 @@ pub fn encode(mlp: &Mlp<f32>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
         }
         (Head::QValues, None) => {}
     }
-    payload.extend_from_slice(mlp.params());
+    payload.extend_from_slice(net.params);
     Ok(phaserl_export::encode_to_vec(&header, &payload)?)
 }
 

@@ -340,3 +340,93 @@ fn train_writes_log_policy_and_checkpoint_and_resumes() {
     other[8] = "5";
     assert!(fails_cleanly(&phaserl(&other)).contains("another run"));
 }
+
+#[test]
+fn recurrent_policies_inspect_and_act_over_sequences() {
+    let p = tmp("gru.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "3,4,2",
+        "--recurrent",
+        "--variant",
+        "phase",
+        "--k",
+        "5",
+        "--out",
+        ps,
+    ]));
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["inspect", ps, "--json"]))).unwrap();
+    let gru = &json["layers"][0];
+    assert_eq!(gru["kind"], "gru");
+    assert_eq!(
+        (gru["in"].as_u64(), gru["hidden"].as_u64()),
+        (Some(3), Some(4))
+    );
+    for w in ["wz", "wr", "wh"] {
+        let w = gru[w].as_array().unwrap();
+        assert_eq!(w.len(), 5, "one weight set per control point");
+        assert_eq!(w[0].as_array().unwrap().len(), 4);
+        assert_eq!(
+            w[0][0].as_array().unwrap().len(),
+            4 + 3,
+            "weights act on [h, x]"
+        );
+    }
+    for b in ["bz", "br", "bh"] {
+        assert_eq!(gru[b][0].as_array().unwrap().len(), 4);
+    }
+    assert_eq!(json["layers"][1]["kind"], "dense");
+    assert_eq!(json["activations"], serde_json::json!(["gru", "linear"]));
+    let out = ok(&phaserl(&[
+        "act",
+        ps,
+        "--obs",
+        "0.1,0.2,0.3;0.1,0.2,0.3;0.1,0.2,0.3",
+        "--phase",
+        "0.5;0.5;0.5",
+        "--json",
+    ]));
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "one line per step");
+    assert_ne!(
+        lines[0]["outputs"], lines[1]["outputs"],
+        "the hidden state carries over between steps"
+    );
+    // Each call starts from a zero state: the first step repeats.
+    let again = ok(&phaserl(&[
+        "act",
+        ps,
+        "--obs",
+        "0.1,0.2,0.3",
+        "--phase",
+        "0.5",
+        "--json",
+    ]));
+    let first: serde_json::Value = serde_json::from_str(again.trim()).unwrap();
+    assert_eq!(first["outputs"], lines[0]["outputs"]);
+    assert!(
+        fails_cleanly(&phaserl(&[
+            "act",
+            ps,
+            "--obs",
+            "1,2,3;1,2,3",
+            "--phase",
+            "1;2;3"
+        ]))
+        .contains("steps")
+    );
+    fails_cleanly(&phaserl(&[
+        "init",
+        "--arch",
+        "3,2",
+        "--recurrent",
+        "--out",
+        ps,
+    ]));
+}

@@ -65,7 +65,13 @@ fn act<T: Scalar>(a: Activation, x: T) -> T {
             }
         }
         Activation::Tanh => x.tanh(),
+        Activation::Sigmoid => sigmoid(x),
     }
+}
+
+/// The logistic function as `(1 + tanh(x / 2)) / 2`, the runtime's form.
+pub(crate) fn sigmoid<T: Scalar>(x: T) -> T {
+    (T::from_f32(1.0) + (x * T::from_f32(0.5)).tanh()) * T::from_f32(0.5)
 }
 
 /// Applies the activation to every value of `v` in place.
@@ -74,6 +80,7 @@ fn activate_all<T: Scalar>(a: Activation, v: &mut [T]) {
         Activation::Linear => {}
         Activation::Relu => v.iter_mut().for_each(|x| *x = act(Activation::Relu, *x)),
         Activation::Tanh => v.iter_mut().for_each(|x| *x = x.tanh()),
+        Activation::Sigmoid => v.iter_mut().for_each(|x| *x = sigmoid(*x)),
     }
 }
 
@@ -83,6 +90,7 @@ fn act_grad<T: Scalar>(a: Activation, y: T) -> T {
         Activation::Linear => T::from_f32(1.0),
         Activation::Relu => T::from_f32(if y > T::from_f32(0.0) { 1.0 } else { 0.0 }),
         Activation::Tanh => T::from_f32(1.0) - y * y,
+        Activation::Sigmoid => y * (T::from_f32(1.0) - y),
     }
 }
 

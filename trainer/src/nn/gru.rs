@@ -11,6 +11,7 @@ use faer::Par;
 use phaserl_export::Activation;
 use rand::Rng;
 
+use super::dense::sigmoid;
 use super::{DenseShape, PhaseMix, Scalar};
 
 /// A GRU layer's shape.
@@ -44,12 +45,6 @@ impl<T: Scalar> GruCache<T> {
     pub fn hidden(&self, t: usize) -> &[T] {
         &self.h[t + 1]
     }
-}
-
-fn sigmoid<T: Scalar>(x: T) -> T {
-    let one = T::from_f32(1.0);
-    // tanh form: exact symmetry and no overflow for large |x|.
-    (one + (x * T::from_f32(0.5)).tanh()) * T::from_f32(0.5)
 }
 
 impl GruShape {

@@ -156,31 +156,15 @@ impl<T: Scalar> Mlp<T> {
         batch: usize,
         x: &mut Vec<T>,
     ) -> Result<(), crate::Error> {
-        let od = self.observation_dim;
-        let width = od + self.variant.extra_inputs();
-        if obs.len() != batch * od || phases.len() != batch {
-            return Err(crate::Error::Usage(format!(
-                "batch of {batch}: expected {} observation values and {batch} phases, got {} and {}",
-                batch * od,
-                obs.len(),
-                phases.len()
-            )));
-        }
-        x.clear();
-        x.reserve(batch * width);
-        for (o, &p) in obs.chunks_exact(od).zip(phases) {
-            match &self.norm {
-                Some(n) => x.extend(
-                    o.iter()
-                        .zip(n.mean.iter().zip(&n.std))
-                        .map(|(&v, (&m, &s))| T::from_f32(normalise(v, m, s))),
-                ),
-                None => x.extend(o.iter().map(|&v| T::from_f32(v))),
-            }
-            let (extra, n) = phase_inputs(self.variant, p)?;
-            x.extend(extra[..n].iter().map(|&v| T::from_f32(v)));
-        }
-        Ok(())
+        stage_inputs(
+            self.variant,
+            self.observation_dim,
+            self.norm.as_ref(),
+            obs,
+            phases,
+            batch,
+            x,
+        )
     }
 
     /// Forward pass over `batch` samples (`obs` row-major, one phase per sample); the outputs
@@ -257,4 +241,40 @@ impl<T: Scalar> Mlp<T> {
         cache.grad_next = grad_next;
         cache.mix = Some(mix);
     }
+}
+
+/// Writes a batch's network inputs into `x`: each observation (normalised when `norm` is
+/// given, with the runtime's formula), then the variant's phase inputs (the runtime's too).
+pub(crate) fn stage_inputs<T: Scalar>(
+    variant: Variant,
+    od: usize,
+    norm: Option<&ObsNorm>,
+    obs: &[f32],
+    phases: &[f32],
+    batch: usize,
+    x: &mut Vec<T>,
+) -> Result<(), crate::Error> {
+    if obs.len() != batch * od || phases.len() != batch {
+        return Err(crate::Error::Usage(format!(
+            "batch of {batch}: expected {} observation values and {batch} phases, got {} and {}",
+            batch * od,
+            obs.len(),
+            phases.len()
+        )));
+    }
+    x.clear();
+    x.reserve(batch * (od + variant.extra_inputs()));
+    for (o, &p) in obs.chunks_exact(od).zip(phases) {
+        match norm {
+            Some(n) => x.extend(
+                o.iter()
+                    .zip(n.mean.iter().zip(&n.std))
+                    .map(|(&v, (&m, &s))| T::from_f32(normalise(v, m, s))),
+            ),
+            None => x.extend(o.iter().map(|&v| T::from_f32(v))),
+        }
+        let (extra, n) = phase_inputs(variant, p)?;
+        x.extend(extra[..n].iter().map(|&v| T::from_f32(v)));
+    }
+    Ok(())
 }

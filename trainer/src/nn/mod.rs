@@ -15,6 +15,7 @@ mod dense;
 mod gemm;
 mod gru;
 mod mlp;
+mod recurrent;
 mod scalar;
 
 pub use adam::Adam;
@@ -23,4 +24,5 @@ pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
 pub use gru::{GruCache, GruShape};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
+pub use recurrent::RecurrentNet;
 pub use scalar::Scalar;
