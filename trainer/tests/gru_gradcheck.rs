@@ -138,3 +138,86 @@ fn phase_functioned_gru_bptt_matches_finite_differences() {
         check(k, 10 + i as u64);
     }
 }
+
+/// Whole recurrent networks (GRU, then dense layers) for every variant: parameter gradients of
+/// `L = sum_t r_t . q_t` by BPTT against central differences.
+#[test]
+fn recurrent_network_bptt_matches_finite_differences() {
+    use phaserl_export::{Activation, Variant};
+    use phaserl_trainer::nn::{RecurrentCache, RecurrentNet};
+    let variants = [
+        Variant::NoPhase,
+        Variant::InputPhase,
+        Variant::InputSinCos,
+        Variant::Functioned { control_points: 4 },
+        Variant::Functioned { control_points: 5 },
+    ];
+    for (vi, variant) in variants.into_iter().enumerate() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(40 + vi as u64);
+        let mut net = RecurrentNet::<f64>::new(
+            variant,
+            3,
+            4,
+            &[5, 2],
+            &[Activation::Tanh, Activation::Linear],
+            &mut rng,
+        )
+        .unwrap();
+        let (batch, steps) = (2, 5);
+        let obs: Vec<Vec<f32>> = (0..steps)
+            .map(|_| {
+                (0..batch * 3)
+                    .map(|_| rng.random_range(-1.0f32..1.0))
+                    .collect()
+            })
+            .collect();
+        let phases: Vec<Vec<f32>> = (0..steps)
+            .map(|t| {
+                (0..batch)
+                    .map(|s| {
+                        if (t + s) % 3 == 0 {
+                            TAU * t as f32 / 4.0
+                        } else {
+                            rng.random_range(-9.0f32..9.0)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let r: Vec<Vec<f64>> = (0..steps)
+            .map(|_| {
+                (0..batch * 2)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect()
+            })
+            .collect();
+        let loss = |net: &RecurrentNet<f64>| -> f64 {
+            let out = net
+                .forward_sequence(&obs, &phases, batch, Par::Seq)
+                .unwrap();
+            out.iter()
+                .zip(&r)
+                .map(|(o, r)| o.iter().zip(r).map(|(a, b)| a * b).sum::<f64>())
+                .sum()
+        };
+        let mut cache = RecurrentCache::default();
+        net.forward_cached(&obs, &phases, batch, &mut cache, Par::Seq)
+            .unwrap();
+        let mut grads = vec![0.0; net.params().len()];
+        net.backward(&mut cache, &r, &mut grads, Par::Seq);
+        let eps = 1e-6;
+        for (i, &analytic) in grads.iter().enumerate() {
+            let orig = net.params()[i];
+            net.params_mut()[i] = orig + eps;
+            let up = loss(&net);
+            net.params_mut()[i] = orig - eps;
+            let down = loss(&net);
+            net.params_mut()[i] = orig;
+            let numeric = (up - down) / (2.0 * eps);
+            assert!(
+                (numeric - analytic).abs() <= 1e-6 * numeric.abs().max(analytic.abs()).max(1.0),
+                "{variant:?} param {i}: analytic {analytic} numeric {numeric}"
+            );
+        }
+    }
+}

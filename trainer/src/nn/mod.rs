@@ -24,5 +24,5 @@ pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
 pub use gru::{GruCache, GruShape};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
-pub use recurrent::RecurrentNet;
+pub use recurrent::{RecurrentCache, RecurrentNet};
 pub use scalar::Scalar;

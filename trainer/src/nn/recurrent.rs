@@ -117,9 +117,24 @@ impl<T: Scalar> RecurrentNet<T> {
         batch: usize,
         par: Par,
     ) -> Result<Vec<Vec<T>>, crate::Error> {
+        let mut cache = RecurrentCache::default();
+        self.forward_cached(obs, phases, batch, &mut cache, par)?;
+        Ok(cache.outputs().to_vec())
+    }
+
+    /// [`forward_sequence`](Self::forward_sequence), keeping what backpropagation through time
+    /// needs in `cache`; the outputs are `cache.outputs()`.
+    pub fn forward_cached(
+        &self,
+        obs: &[Vec<f32>],
+        phases: &[Vec<f32>],
+        batch: usize,
+        cache: &mut RecurrentCache<T>,
+        par: Par,
+    ) -> Result<(), crate::Error> {
         let cps = self.variant.control_points();
         let mut xs = Vec::with_capacity(obs.len());
-        let mut mixes = Vec::with_capacity(obs.len());
+        cache.mixes.clear();
         for (o, p) in obs.iter().zip(phases) {
             let mut x = Vec::new();
             stage_inputs(
@@ -132,32 +147,107 @@ impl<T: Scalar> RecurrentNet<T> {
                 &mut x,
             )?;
             xs.push(x);
-            mixes.push(PhaseMix::new(cps, p)?);
+            cache.mixes.push(PhaseMix::new(cps, p)?);
         }
-        let mut cache = GruCache::default();
         let g = self.gru.param_len();
-        self.gru
-            .forward(&self.params[..g], &xs, &mixes, batch, &mut cache, par);
-        let mut outputs = Vec::with_capacity(obs.len());
-        let mut scratch = Vec::new();
-        for (t, mix) in mixes.iter().enumerate() {
-            let mut x = cache.hidden(t).to_vec();
+        self.gru.forward(
+            &self.params[..g],
+            &xs,
+            &cache.mixes,
+            batch,
+            &mut cache.gru,
+            par,
+        );
+        cache.acts.clear();
+        for (t, mix) in cache.mixes.iter().enumerate() {
+            // acts[t][0] is the GRU's hidden state, acts[t][l + 1] dense layer l's output.
+            let mut acts = vec![cache.gru.hidden(t).to_vec()];
             let mut at = g;
             for l in &self.head {
                 let mut y = vec![T::from_f32(0.0); batch * l.outputs];
                 l.forward(
                     &self.params[at..at + l.param_len()],
-                    &x,
+                    &acts[acts.len() - 1],
                     mix,
-                    &mut scratch,
+                    &mut cache.scratch,
                     &mut y,
                     par,
                 );
                 at += l.param_len();
-                x = y;
+                acts.push(y);
             }
-            outputs.push(x);
+            cache.acts.push(acts);
         }
-        Ok(outputs)
+        cache.outputs = cache.acts.iter().map(|a| a[a.len() - 1].clone()).collect();
+        Ok(())
+    }
+
+    /// Backpropagation through time for the last [`forward_cached`](Self::forward_cached):
+    /// `d_out[t]` is the loss gradient with respect to step `t`'s outputs; parameter gradients,
+    /// summed over steps, are added to `grads`.
+    pub fn backward(
+        &self,
+        cache: &mut RecurrentCache<T>,
+        d_out: &[Vec<T>],
+        grads: &mut [T],
+        par: Par,
+    ) {
+        let g = self.gru.param_len();
+        let (g_gru, g_head) = grads.split_at_mut(g);
+        let mut d_hidden = Vec::with_capacity(d_out.len());
+        for (t, d) in d_out.iter().enumerate() {
+            let mut grad = d.clone();
+            let mut at = self.params.len() - g;
+            for (l, layer) in self.head.iter().enumerate().rev() {
+                at -= layer.param_len();
+                let mut dx = vec![T::from_f32(0.0); grad.len() / layer.outputs * layer.inputs];
+                let p = &self.params[g + at..g + at + layer.param_len()];
+                let (x, y) = (&cache.acts[t][l], &cache.acts[t][l + 1]);
+                layer.backward(
+                    p,
+                    x,
+                    y,
+                    &mut grad,
+                    &cache.mixes[t],
+                    &mut cache.scratch,
+                    Some(&mut g_head[at..at + layer.param_len()]),
+                    Some(&mut dx),
+                    par,
+                );
+                grad = dx;
+            }
+            d_hidden.push(grad);
+        }
+        self.gru.backward(
+            &self.params[..g],
+            &cache.mixes,
+            &mut cache.gru,
+            &d_hidden,
+            g_gru,
+            None,
+            par,
+        );
+    }
+
+    /// All parameters, mutably.
+    pub fn params_mut(&mut self) -> &mut [T] {
+        &mut self.params
+    }
+}
+
+/// What a sequence forward pass keeps for backpropagation through time.
+#[derive(Debug, Clone, Default)]
+pub struct RecurrentCache<T> {
+    gru: GruCache<T>,
+    mixes: Vec<PhaseMix>,
+    acts: Vec<Vec<Vec<T>>>,
+    outputs: Vec<Vec<T>>,
+    scratch: Vec<T>,
+}
+
+impl<T> RecurrentCache<T> {
+    /// The outputs of every step of the last forward pass.
+    pub fn outputs(&self) -> &[Vec<T>] {
+        &self.outputs
     }
 }
