@@ -57,9 +57,8 @@ fn crc32fast_hash(data: &[u8]) -> u32 {
 
 /// A small recurrent policy: a phase-functioned GRU then a dense layer.
 fn recurrent_policy() -> Vec<u8> {
-    use phaserl::export::{Activation, Provenance};
+    use phaserl::export::Activation;
     use phaserl::trainer::nn::RecurrentNet;
-    use phaserl::trainer::policy_file::{PolicyMeta, encode_recurrent};
     let net = RecurrentNet::<f32>::new(
         Variant::Functioned { control_points: 4 },
         3,
@@ -69,19 +68,7 @@ fn recurrent_policy() -> Vec<u8> {
         &mut rng(4),
     )
     .unwrap();
-    let meta = PolicyMeta {
-        head: Head::QValues,
-        action_bounds: None,
-        estimator: None,
-        provenance: Provenance {
-            environment: "t",
-            algorithm: "t",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "t",
-        },
-    };
-    encode_recurrent(&net, &meta).unwrap()
+    recurrent_policy_bytes(&net)
 }
 
 /// Loads `bytes`; when it loads, steps it twice on a fixed observation. Must never panic.

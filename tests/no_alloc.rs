@@ -102,10 +102,9 @@ fn ten_thousand_actions_allocate_nothing() {
 
 #[test]
 fn a_recurrent_episode_allocates_nothing() {
-    use phaserl::export::{Activation, Provenance};
+    use phaserl::export::Activation;
     use phaserl::runtime::RecurrentState;
     use phaserl::trainer::nn::RecurrentNet;
-    use phaserl::trainer::policy_file::{PolicyMeta, encode_recurrent};
     let net = RecurrentNet::<f32>::new(
         Variant::Functioned { control_points: 4 },
         10,
@@ -115,19 +114,7 @@ fn a_recurrent_episode_allocates_nothing() {
         &mut rng(3),
     )
     .unwrap();
-    let meta = PolicyMeta {
-        head: Head::QValues,
-        action_bounds: None,
-        estimator: None,
-        provenance: Provenance {
-            environment: "t",
-            algorithm: "t",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "t",
-        },
-    };
-    let bytes = encode_recurrent(&net, &meta).unwrap();
+    let bytes = recurrent_policy_bytes(&net);
     let obs: Vec<f32> = (0..10).map(|j| j as f32 * 0.1).collect();
     let (checksum, allocations) = count(|| {
         let mut ws = Workspace::<64>::new();

@@ -5,27 +5,10 @@
 mod common;
 
 use common::*;
-use phaserl::export::{Activation, Head, Provenance};
+use phaserl::export::Activation;
 use phaserl::runtime::{Action, Error, Policy, RecurrentState, Workspace};
 use phaserl::trainer::nn::{Par, RecurrentNet};
-use phaserl::trainer::policy_file::{PolicyMeta, encode_recurrent};
 use rand::RngExt;
-
-fn export(net: &RecurrentNet<f32>) -> Vec<u8> {
-    let meta = PolicyMeta {
-        head: Head::QValues,
-        action_bounds: None,
-        estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "drqn",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
-    };
-    encode_recurrent(net, &meta).unwrap()
-}
 
 fn argmax(v: &[f32]) -> usize {
     (0..v.len()).fold(0, |m, i| if v[i] > v[m] { i } else { m })
@@ -45,7 +28,7 @@ fn runtime_steps_match_the_trainer_sequence_forward() {
             &mut r,
         )
         .unwrap();
-        let bytes = export(&net);
+        let bytes = recurrent_policy_bytes(&net);
         let policy = Policy::from_bytes(&bytes).unwrap();
         assert!(policy.is_recurrent());
         let (batch, steps) = (3, 300);
@@ -122,7 +105,7 @@ fn a_recurrent_policy_needs_a_state_big_enough() {
         &mut r,
     )
     .unwrap();
-    let bytes = export(&net);
+    let bytes = recurrent_policy_bytes(&net);
     let policy = Policy::from_bytes(&bytes).unwrap();
     let mut ws = Workspace::<64>::new();
     assert_eq!(

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use phaserl::export::{Activation, Head, Provenance, Variant};
-use phaserl::trainer::nn::{Mlp, ObsNorm};
+use phaserl::trainer::nn::{Mlp, ObsNorm, RecurrentNet};
 use phaserl::trainer::policy_file::{self, PolicyMeta};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -68,6 +68,23 @@ pub fn random_policy(
     };
     let bytes = policy_file::encode(&mlp, &meta).unwrap();
     (mlp, bytes)
+}
+
+/// The policy-file bytes of a recurrent Q network (no action bounds, no estimator).
+pub fn recurrent_policy_bytes(net: &RecurrentNet<f32>) -> Vec<u8> {
+    let meta = PolicyMeta {
+        head: Head::QValues,
+        action_bounds: None,
+        estimator: None,
+        provenance: Provenance {
+            environment: "test",
+            algorithm: "drqn",
+            seed: 0,
+            training_steps: 0,
+            trainer_version: "test",
+        },
+    };
+    policy_file::encode_recurrent(net, &meta).unwrap()
 }
 
 /// Phases that exercise the spline: knots of `k`, 0, 2pi, negative and large values, and a
