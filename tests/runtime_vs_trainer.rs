@@ -48,13 +48,13 @@ fn compare(widths: &[usize], head: Head, norm: bool, phases_per_net: usize, seed
             .to_vec();
 
         let mut ws = Box::new(Workspace::<512>::new());
-        let policy = Policy::load(&bytes, &ws).unwrap();
+        let policy = Policy::load(&bytes, &*ws).unwrap();
         let out_dim = mlp.output_dim();
         let mut worst = 0.0f32;
         for (s, &p) in phases.iter().enumerate() {
             let o = &obs[s * widths[0]..(s + 1) * widths[0]];
             let t = &trainer_out[s * out_dim..(s + 1) * out_dim];
-            let d = policy.act(&mut ws, o, p).unwrap();
+            let d = policy.act(&mut *ws, o, p).unwrap();
             let err = relative_error(d.outputs, t);
             worst = worst.max(err);
             assert!(

@@ -14,7 +14,7 @@ pub enum Error {
     #[error("not a phaserl policy file (bad magic bytes)")]
     BadMagic,
     /// The file was written by a format version this reader does not know.
-    #[error("unsupported format version {found} (this reader knows version {supported})")]
+    #[error("unsupported format version {found} (this reader reads versions 2 to {supported})")]
     UnsupportedVersion {
         /// The version in the file.
         found: u16,

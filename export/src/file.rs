@@ -1,8 +1,8 @@
 //! Reading and writing whole policy files. The byte layout is documented in `FORMAT.md`.
 
 use crate::{
-    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, Layout, MAGIC, MAX_HEADER_LEN, PREAMBLE_LEN,
-    Result,
+    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, Layout, MAGIC, MAX_HEADER_LEN,
+    OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result,
 };
 
 /// A parsed, checked policy file that borrows its bytes.
@@ -12,6 +12,7 @@ use crate::{
 /// a `PolicyFile` can index its arrays without further checks.
 #[derive(Debug, Clone)]
 pub struct PolicyFile<'a> {
+    version: u16,
     header: Header<'a>,
     layout: Layout,
     payload: F32s<'a>,
@@ -67,7 +68,7 @@ impl<'a> PolicyFile<'a> {
             return Err(Error::BadMagic);
         }
         let version = u16_at(bytes, 4);
-        if version != FORMAT_VERSION {
+        if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(Error::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
@@ -123,11 +124,17 @@ impl<'a> PolicyFile<'a> {
         let payload = F32s::new(&body[payload_at..]);
         check_values(&header, &layout, |i| payload.get(i).unwrap_or(f32::NAN))?;
         Ok(PolicyFile {
+            version,
             header,
             layout,
             payload,
             checksum: computed,
         })
+    }
+
+    /// The format version the file was written in.
+    pub fn version(&self) -> u16 {
+        self.version
     }
 
     /// The header.

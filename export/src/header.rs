@@ -18,13 +18,36 @@ pub enum Variant {
         /// Number of control points `k` (at least 4).
         control_points: u16,
     },
+    /// `phase` precomputed: `samples` weight sets taken from a `phase` network's spline at the
+    /// phases `2pi s / samples`, evaluated by nearest sample or by linear interpolation
+    /// between the two around the phase (format version 3). Cheaper per action than the
+    /// spline, at the cost of flash and a small error between samples.
+    Table {
+        /// Weight sets stored per layer (2 to 1024).
+        samples: u16,
+        /// How a phase between samples is served.
+        interpolation: Interpolation,
+    },
 }
+
+/// How a phase table serves a phase between two samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Interpolation {
+    /// The closest sample's weights (one weight set read per layer).
+    Nearest,
+    /// The two samples around the phase, mixed linearly (two weight sets read per layer).
+    Linear,
+}
+
+/// Most samples a phase table may have.
+pub const MAX_TABLE_SAMPLES: u16 = 1024;
 
 impl Variant {
     /// Weight sets stored per layer: `k` for `phase`, one otherwise.
     pub fn control_points(&self) -> usize {
         match *self {
             Variant::Functioned { control_points } => usize::from(control_points),
+            Variant::Table { samples, .. } => usize::from(samples),
             _ => 1,
         }
     }
@@ -34,17 +57,26 @@ impl Variant {
         match self {
             Variant::InputPhase => 1,
             Variant::InputSinCos => 2,
-            Variant::NoPhase | Variant::Functioned { .. } => 0,
+            Variant::NoPhase | Variant::Functioned { .. } | Variant::Table { .. } => 0,
         }
     }
 
-    /// The name used on the command line and in JSON: `np`, `ip`, `ip-sincos`, `phase`.
+    /// The name used on the command line and in JSON: `np`, `ip`, `ip-sincos`, `phase`, and
+    /// `phase-table-nearest` or `phase-table-linear` for precomputed tables.
     pub fn name(&self) -> &'static str {
         match self {
             Variant::NoPhase => "np",
             Variant::InputPhase => "ip",
             Variant::InputSinCos => "ip-sincos",
             Variant::Functioned { .. } => "phase",
+            Variant::Table {
+                interpolation: Interpolation::Nearest,
+                ..
+            } => "phase-table-nearest",
+            Variant::Table {
+                interpolation: Interpolation::Linear,
+                ..
+            } => "phase-table-linear",
         }
     }
 
@@ -53,6 +85,11 @@ impl Variant {
             && !(4..=MAX_CONTROL_POINTS).contains(&control_points)
         {
             return Err(crate::Error::Shape("control points must be in 4..=64"));
+        }
+        if let Variant::Table { samples, .. } = *self
+            && !(2..=MAX_TABLE_SAMPLES).contains(&samples)
+        {
+            return Err(crate::Error::Shape("table samples must be in 2..=1024"));
         }
         Ok(())
     }

@@ -7,6 +7,7 @@ mod error;
 mod file;
 mod header;
 mod layout;
+pub mod log;
 mod view;
 
 pub use error::{Error, Result};
@@ -14,15 +15,22 @@ pub use error::{Error, Result};
 pub use file::encode_to_vec;
 pub use file::{PolicyFile, encode, encoded_len};
 pub use header::{
-    Activation, DenseSpec, EstimatorSpec, GruSpec, Head, Header, LayerSpec, Provenance, Variant,
+    Activation, DenseSpec, EstimatorSpec, GruSpec, Head, Header, Interpolation, LayerSpec,
+    MAX_TABLE_SAMPLES, Provenance, Variant,
 };
 pub use layout::{GateLayout, LayerLayout, Layout};
+#[cfg(feature = "std")]
+pub use log::LogWriter;
+pub use log::{ActionKind, Log, LogHeader, LogStep, LoggedAction};
 pub use view::F32s;
 
 /// The four bytes every policy file starts with.
 pub const MAGIC: [u8; 4] = *b"PHRL";
-/// The format version this crate writes and the only one it reads.
-pub const FORMAT_VERSION: u16 = 2;
+/// The format version this crate writes.
+pub const FORMAT_VERSION: u16 = 3;
+/// The oldest version it reads: version 3 only added the phase-table variant, so a version 2
+/// file decodes unchanged.
+pub const OLDEST_READABLE_VERSION: u16 = 2;
 /// Bytes before the header: magic, version, flags, header length, payload length.
 pub const PREAMBLE_LEN: usize = 16;
 /// Bytes of the trailing CRC-32.

@@ -131,9 +131,16 @@ fn rejections() {
         PolicyFile::parse(&b).unwrap_err(),
         Error::UnsupportedVersion {
             found: 9,
-            supported: 2
+            supported: 3
         }
     );
+    // Version 1 (before GRU layers) is refused too; version 2 files still load.
+    let mut b = good.clone();
+    b[4] = 1;
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        Error::UnsupportedVersion { found: 1, .. }
+    ));
     for n in [0, 3, 15, 16, 40, good.len() - 1] {
         assert!(
             matches!(

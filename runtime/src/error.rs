@@ -45,6 +45,17 @@ pub enum Error {
     /// A phase function needs between 4 and 64 control points.
     #[error("a phase function needs 4 to 64 control points, not {0}")]
     ControlPoints(usize),
+    /// A log made by another policy file (its checksum differs).
+    #[error("the log was made by policy {logged:#010x}, the policy given is {loaded:#010x}")]
+    LogPolicy {
+        /// The checksum the log names.
+        logged: u32,
+        /// The checksum of the policy given.
+        loaded: u32,
+    },
+    /// A log whose observation or output widths are not the policy's.
+    #[error("the log's observation or output widths differ from the policy's")]
+    LogShape,
     /// The policy is not of the kind asked for (for example a Q policy used as an actor).
     #[error("policy is a {found} policy, not a {wanted} policy")]
     WrongHead {

@@ -95,6 +95,25 @@ impl DenseWeights<'_> {
     pub fn forward_phase(&self, cps: &ControlPoints, x: &[f32], y: &mut [f32]) {
         let [i0, i1, i2, i3] = cps.indices.map(usize::from);
         let [c0, c1, c2, c3] = cps.weights;
+        match cps.used {
+            // A nearest-sample table: one weight set, exactly a plain layer's work.
+            1 => {
+                for (o, yo) in y.iter_mut().enumerate().take(self.outputs) {
+                    *yo = activate(self.activation, dot(self.row(i0, o), x) + self.bias(i0, o));
+                }
+                return;
+            }
+            // A linearly interpolated table: two weight sets.
+            2 => {
+                for (o, yo) in y.iter_mut().enumerate().take(self.outputs) {
+                    let z0 = dot(self.row(i0, o), x) + self.bias(i0, o);
+                    let z1 = dot(self.row(i1, o), x) + self.bias(i1, o);
+                    *yo = activate(self.activation, c0 * z0 + c1 * z1);
+                }
+                return;
+            }
+            _ => {}
+        }
         for (o, yo) in y.iter_mut().enumerate().take(self.outputs) {
             let z0 = dot(self.row(i0, o), x) + self.bias(i0, o);
             let z1 = dot(self.row(i1, o), x) + self.bias(i1, o);

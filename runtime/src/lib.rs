@@ -9,10 +9,12 @@ pub mod layers;
 pub mod mlp;
 pub mod phase;
 pub mod policy;
+pub mod replay;
 
 pub use error::{Error, Result};
 pub use gru::RecurrentState;
-pub use mlp::{Mlp, Workspace};
-pub use phase::{ControlPoints, PhaseFunction};
+pub use mlp::{Buffers, Mlp, Observation, SliceWorkspace, Workspace};
+pub use phase::{ControlPoints, PhaseFunction, PhaseMixer, PhaseTable};
 pub use phaserl_export as export;
 pub use policy::{Action, Actor, Decision, Policy, QPolicy};
+pub use replay::{Difference, Mismatch, Replay, replay};

@@ -1,11 +1,11 @@
 //! The phase-functioned multi-layer perceptron (and its plain special case), evaluated over a
 //! policy file's bytes into a caller-owned [`Workspace`].
 
-use phaserl_export::{Activation, GateLayout, LayerLayout, LayerSpec, PolicyFile, Variant};
+use phaserl_export::{Activation, F32s, GateLayout, LayerLayout, LayerSpec, PolicyFile};
 
 use crate::gru::GruWeights;
 use crate::layers::DenseWeights;
-use crate::phase::{self, PhaseFunction};
+use crate::phase::{self, PhaseMixer};
 use crate::{Error, Result};
 
 /// The runtime's only RAM: two activation buffers of `N` values each, used in turn by the layers.
@@ -40,22 +40,89 @@ impl<const N: usize> Default for Workspace<N> {
     }
 }
 
+/// Two equal activation buffers a forward pass works in: a [`Workspace`], or a
+/// [`SliceWorkspace`] over memory handed in at run time (as the C interface does).
+pub trait Buffers {
+    /// Values each buffer holds.
+    fn width(&self) -> usize;
+    /// The two buffers.
+    fn split(&mut self) -> (&mut [f32], &mut [f32]);
+}
+
+impl<const N: usize> Buffers for Workspace<N> {
+    fn width(&self) -> usize {
+        N
+    }
+    fn split(&mut self) -> (&mut [f32], &mut [f32]) {
+        (&mut self.front, &mut self.back)
+    }
+}
+
+/// A workspace over a caller's slice, split into two halves.
+#[derive(Debug)]
+pub struct SliceWorkspace<'b> {
+    front: &'b mut [f32],
+    back: &'b mut [f32],
+}
+
+impl<'b> SliceWorkspace<'b> {
+    /// Two buffers of `memory.len() / 2` values each.
+    pub fn new(memory: &'b mut [f32]) -> Self {
+        let half = memory.len() / 2;
+        let (front, rest) = memory.split_at_mut(half);
+        SliceWorkspace {
+            front,
+            back: &mut rest[..half],
+        }
+    }
+}
+
+impl Buffers for SliceWorkspace<'_> {
+    fn width(&self) -> usize {
+        self.front.len()
+    }
+    fn split(&mut self) -> (&mut [f32], &mut [f32]) {
+        (self.front, self.back)
+    }
+}
+
+/// An observation as the runtime reads it: values, or little-endian bytes (from a log or a
+/// C buffer of unknown alignment).
+#[derive(Debug, Clone, Copy)]
+pub enum Observation<'o> {
+    /// f32 values.
+    Values(&'o [f32]),
+    /// Little-endian f32 bytes.
+    Bytes(F32s<'o>),
+}
+
+impl Observation<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Observation::Values(v) => v.len(),
+            Observation::Bytes(b) => b.len(),
+        }
+    }
+
+    fn get(&self, i: usize) -> f32 {
+        match self {
+            Observation::Values(v) => v[i],
+            Observation::Bytes(b) => b.get(i).unwrap_or(f32::NAN),
+        }
+    }
+}
+
 /// A feed-forward network over the weights of a parsed policy file.
 #[derive(Debug, Clone)]
 pub struct Mlp<'a> {
     file: PolicyFile<'a>,
-    phase: Option<PhaseFunction>,
+    phase: Option<PhaseMixer>,
 }
 
 impl<'a> Mlp<'a> {
     /// The network a checked policy file describes.
     pub fn new(file: PolicyFile<'a>) -> Result<Self> {
-        let phase = match file.header().variant {
-            Variant::Functioned { control_points } => {
-                Some(PhaseFunction::new(usize::from(control_points))?)
-            }
-            _ => None,
-        };
+        let phase = PhaseMixer::of(file.header().variant)?;
         Ok(Mlp { file, phase })
     }
 
@@ -80,12 +147,12 @@ impl<'a> Mlp<'a> {
     }
 
     /// Checks that `workspace` is wide enough for this network.
-    pub fn check_capacity<const N: usize>(&self, _workspace: &Workspace<N>) -> Result<()> {
+    pub fn check_capacity<W: Buffers + ?Sized>(&self, workspace: &W) -> Result<()> {
         let needed = self.required_capacity();
-        if needed > N {
+        if needed > workspace.width() {
             return Err(Error::Capacity {
                 needed,
-                capacity: N,
+                capacity: workspace.width(),
             });
         }
         Ok(())
@@ -137,7 +204,7 @@ impl<'a> Mlp<'a> {
 
     /// Writes the network's input (normalised observation, then the variant's phase inputs)
     /// into `buf` and returns its width.
-    fn stage_input(&self, obs: &[f32], phase: f32, buf: &mut [f32]) -> Result<usize> {
+    fn stage_input(&self, obs: Observation<'_>, phase: f32, buf: &mut [f32]) -> Result<usize> {
         let expected = self.observation_dim();
         if obs.len() != expected {
             return Err(Error::ObservationLength {
@@ -145,19 +212,18 @@ impl<'a> Mlp<'a> {
                 got: obs.len(),
             });
         }
-        if let Some(index) = obs.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteObservation { index });
+        for (index, dst) in buf[..expected].iter_mut().enumerate() {
+            *dst = obs.get(index);
+            if !dst.is_finite() {
+                return Err(Error::NonFiniteObservation { index });
+            }
         }
         let layout = self.file.layout();
-        match (&layout.observation_mean, &layout.observation_std) {
-            (Some(mean), Some(std)) => {
-                let (mean, std) = (self.file.array(mean), self.file.array(std));
-                for ((dst, &x), (m, s)) in buf.iter_mut().zip(obs).zip(mean.iter().zip(std.iter()))
-                {
-                    *dst = normalise(x, m, s);
-                }
+        if let (Some(mean), Some(std)) = (&layout.observation_mean, &layout.observation_std) {
+            let (mean, std) = (self.file.array(mean), self.file.array(std));
+            for (dst, (m, s)) in buf.iter_mut().zip(mean.iter().zip(std.iter())) {
+                *dst = normalise(*dst, m, s);
             }
-            _ => buf[..expected].copy_from_slice(obs),
         }
         let (extra, n) = phase::phase_inputs(self.file.header().variant, phase)?;
         buf[expected..expected + n].copy_from_slice(&extra[..n]);
@@ -166,37 +232,37 @@ impl<'a> Mlp<'a> {
 
     /// Runs a feed-forward network on `obs` at `phase` and returns its outputs, which live in
     /// `workspace`. A recurrent network needs [`step`](Self::step).
-    pub fn forward<'w, const N: usize>(
+    pub fn forward<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         obs: &[f32],
         phase: f32,
     ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, &mut [], obs, phase)
+        self.forward_with_spare(workspace, &mut [], Observation::Values(obs), phase)
             .map(|(out, _)| out)
     }
 
     /// One step of a recurrent (or feed-forward) network: like [`forward`](Self::forward), and
     /// the GRU layers read and update `state` (zero it at an episode's start).
-    pub fn step<'w, const N: usize>(
+    pub fn step<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut [f32],
         obs: &[f32],
         phase: f32,
     ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, state, obs, phase)
+        self.forward_with_spare(workspace, state, Observation::Values(obs), phase)
             .map(|(out, _)| out)
     }
 
     /// [`forward`](Self::forward), also handing back the workspace buffer the outputs are not in.
-    pub(crate) fn forward_with_spare<'w, const N: usize>(
+    pub(crate) fn forward_with_spare<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut [f32],
-        obs: &[f32],
+        obs: Observation<'_>,
         phase: f32,
-    ) -> Result<(&'w [f32], &'w mut [f32; N])> {
+    ) -> Result<(&'w [f32], &'w mut [f32])> {
         self.check_capacity(workspace)?;
         let needed = self.state_len();
         if state.len() < needed {
@@ -209,7 +275,7 @@ impl<'a> Mlp<'a> {
             Some(pf) => Some(pf.eval(phase)?),
             None => None,
         };
-        let Workspace { front, back } = workspace;
+        let (front, back) = workspace.split();
         let mut width = self.stage_input(obs, phase, front)?;
         let (mut src, mut dst) = (front, back);
         let (mut i, mut state_at) = (0, 0);

@@ -11,7 +11,7 @@
 //! The trainer mixes its batched layers with these same coefficients: this module is the only
 //! place the spline exists.
 
-use phaserl_export::{MAX_CONTROL_POINTS, Variant};
+use phaserl_export::{Interpolation, MAX_CONTROL_POINTS, MAX_TABLE_SAMPLES, Variant};
 
 use crate::{Error, Result};
 
@@ -25,6 +25,9 @@ pub struct ControlPoints {
     pub indices: [u16; 4],
     /// Their coefficients; they sum to one.
     pub weights: [f32; 4],
+    /// How many leading entries count: 4 for the spline, 1 or 2 for a phase table (the rest
+    /// have index 0 and coefficient 0).
+    pub used: u8,
 }
 
 /// The cyclic spline for a given number of control points.
@@ -88,7 +91,107 @@ impl PhaseFunction {
         Ok(ControlPoints {
             indices: [(i + k - 1) % k, i, (i + 1) % k, (i + 2) % k],
             weights: catmull_rom(w),
+            used: 4,
         })
+    }
+}
+
+/// A precomputed phase table: `samples` weight sets at the phases `2pi s / samples`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhaseTable {
+    samples: u16,
+    interpolation: Interpolation,
+}
+
+impl PhaseTable {
+    /// A table of `samples` sets (2 to 1024).
+    pub fn new(samples: usize, interpolation: Interpolation) -> Result<Self> {
+        match u16::try_from(samples) {
+            Ok(n) if (2..=MAX_TABLE_SAMPLES).contains(&n) => Ok(PhaseTable {
+                samples: n,
+                interpolation,
+            }),
+            _ => Err(Error::ControlPoints(samples)),
+        }
+    }
+
+    /// The sample phase of set `s`: `2pi s / samples`, the phase a table's set `s` was taken at.
+    pub fn sample_phase(&self, s: usize) -> f32 {
+        CYCLE * (s as f32 / f32::from(self.samples))
+    }
+
+    /// The sets and coefficients at `phase`: the nearest set, or the two around it.
+    pub fn eval(&self, phase: f32) -> Result<ControlPoints> {
+        if !phase.is_finite() {
+            return Err(Error::NonFinitePhase);
+        }
+        let n = f32::from(self.samples);
+        let t = (phase / CYCLE) * n;
+        let (knot, w) = match self.interpolation {
+            Interpolation::Nearest => (libm::floorf(t + 0.5), 0.0),
+            Interpolation::Linear => {
+                let knot = libm::floorf(t);
+                (knot, t - knot)
+            }
+        };
+        let mut m = libm::fmodf(knot, n);
+        if m < 0.0 {
+            m += n;
+        }
+        let k = self.samples;
+        let (mut i, mut w) = ((m as u16).min(k - 1), w);
+        if w >= 1.0 {
+            w = 0.0;
+            i = (i + 1) % k;
+        }
+        Ok(match self.interpolation {
+            Interpolation::Nearest => ControlPoints {
+                indices: [i, 0, 0, 0],
+                weights: [1.0, 0.0, 0.0, 0.0],
+                used: 1,
+            },
+            Interpolation::Linear => ControlPoints {
+                indices: [i, (i + 1) % k, 0, 0],
+                weights: [1.0 - w, w, 0.0, 0.0],
+                used: 2,
+            },
+        })
+    }
+}
+
+/// How a policy mixes its weight sets at a phase: the spline over control points, or a table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhaseMixer {
+    /// The exact Catmull-Rom spline.
+    Spline(PhaseFunction),
+    /// A precomputed table.
+    Table(PhaseTable),
+}
+
+impl PhaseMixer {
+    /// The mixer a variant needs (`None` for the variants with one weight set).
+    pub fn of(variant: Variant) -> Result<Option<Self>> {
+        Ok(match variant {
+            Variant::Functioned { control_points } => Some(PhaseMixer::Spline(PhaseFunction::new(
+                usize::from(control_points),
+            )?)),
+            Variant::Table {
+                samples,
+                interpolation,
+            } => Some(PhaseMixer::Table(PhaseTable::new(
+                usize::from(samples),
+                interpolation,
+            )?)),
+            _ => None,
+        })
+    }
+
+    /// The sets and coefficients at `phase`.
+    pub fn eval(&self, phase: f32) -> Result<ControlPoints> {
+        match self {
+            PhaseMixer::Spline(s) => s.eval(phase),
+            PhaseMixer::Table(t) => t.eval(phase),
+        }
     }
 }
 
@@ -106,7 +209,7 @@ pub fn wrap(phase: f32) -> Result<f32> {
 pub fn phase_inputs(variant: Variant, phase: f32) -> Result<([f32; 2], usize)> {
     let p = wrap(phase)?;
     Ok(match variant {
-        Variant::NoPhase | Variant::Functioned { .. } => ([0.0; 2], 0),
+        Variant::NoPhase | Variant::Functioned { .. } | Variant::Table { .. } => ([0.0; 2], 0),
         Variant::InputPhase => ([p / CYCLE, 0.0], 1),
         Variant::InputSinCos => ([libm::sinf(p), libm::cosf(p)], 2),
     })

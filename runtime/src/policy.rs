@@ -3,7 +3,7 @@
 use phaserl_export::{Head, PolicyFile};
 
 use crate::gru::RecurrentState;
-use crate::mlp::{Mlp, Workspace};
+use crate::mlp::{Buffers, Mlp, Observation};
 use crate::{Error, Result};
 
 /// An action chosen by a policy.
@@ -47,14 +47,14 @@ impl<'a> QPolicy<'a> {
         &self.mlp
     }
 
-    fn decide<'w, const N: usize>(
+    fn decide<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut [f32],
-        obs: &[f32],
+        obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
-        let q = self.mlp.step(workspace, state, obs, phase)?;
+        let (q, _) = self.mlp.forward_with_spare(workspace, state, obs, phase)?;
         Ok(Decision {
             outputs: q,
             action: Action::Discrete(argmax(q)),
@@ -76,11 +76,11 @@ impl<'a> Actor<'a> {
         &self.mlp
     }
 
-    fn decide<'w, const N: usize>(
+    fn decide<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut [f32],
-        obs: &[f32],
+        obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
         let (y, spare) = self.mlp.forward_with_spare(workspace, state, obs, phase)?;
@@ -127,7 +127,7 @@ impl<'a> Policy<'a> {
     }
 
     /// [`from_bytes`](Self::from_bytes), also checking that `workspace` is wide enough.
-    pub fn load<const N: usize>(bytes: &'a [u8], workspace: &Workspace<N>) -> Result<Self> {
+    pub fn load<W: Buffers + ?Sized>(bytes: &'a [u8], workspace: &W) -> Result<Self> {
         let policy = Self::from_bytes(bytes)?;
         policy.network().check_capacity(workspace)?;
         Ok(policy)
@@ -141,11 +141,11 @@ impl<'a> Policy<'a> {
         }
     }
 
-    fn decide<'w, const N: usize>(
+    fn decide<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut [f32],
-        obs: &[f32],
+        obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
         match self {
@@ -156,26 +156,43 @@ impl<'a> Policy<'a> {
 
     /// The decision of a feed-forward policy for `obs` at `phase`. A recurrent policy refuses
     /// with [`Error::StateCapacity`]: it needs [`step`](Self::step).
-    pub fn act<'w, const N: usize>(
+    pub fn act<'w, W: Buffers + ?Sized>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         obs: &[f32],
         phase: f32,
     ) -> Result<Decision<'w>> {
-        self.decide(workspace, &mut [], obs, phase)
+        self.decide(workspace, &mut [], Observation::Values(obs), phase)
     }
 
     /// One step of a recurrent policy (feed-forward ones work too and ignore `state`): the
     /// decision for `obs` at `phase`, with `state` carrying the GRU's memory from the previous
     /// step. [`RecurrentState::reset`] it at an episode's start.
-    pub fn step<'w, const N: usize, const H: usize>(
+    pub fn step<'w, W: Buffers + ?Sized, const H: usize>(
         &self,
-        workspace: &'w mut Workspace<N>,
+        workspace: &'w mut W,
         state: &mut RecurrentState<H>,
         obs: &[f32],
         phase: f32,
     ) -> Result<Decision<'w>> {
-        self.decide(workspace, &mut state.values, obs, phase)
+        self.decide(
+            workspace,
+            &mut state.values,
+            Observation::Values(obs),
+            phase,
+        )
+    }
+
+    /// [`step`](Self::step) with the hidden state in a slice and the observation given either
+    /// way: the most general entry point, which the C interface and the replay check use.
+    pub fn step_with<'w, W: Buffers + ?Sized>(
+        &self,
+        workspace: &'w mut W,
+        state: &mut [f32],
+        obs: Observation<'_>,
+        phase: f32,
+    ) -> Result<Decision<'w>> {
+        self.decide(workspace, state, obs, phase)
     }
 
     /// Whether the policy keeps a hidden state between steps.

@@ -20,6 +20,11 @@ pub enum BenchWhat {
     Update,
     /// DQN training on Freeway On-Ramp: environment steps per second with learning.
     DqnTrain,
+    /// DRQN training on Freeway On-Ramp: environment steps per second with learning.
+    DrqnTrain,
+    /// Precomputed phase tables against the exact spline on a Hopper-sized phase actor:
+    /// bytes, time per action and the largest action error over 10,000 phases.
+    PhaseTable,
 }
 
 /// Flags of `phaserl bench`.
@@ -28,7 +33,7 @@ pub struct BenchArgs {
     /// The benchmark.
     #[arg(long, value_enum, default_value = "update")]
     what: BenchWhat,
-    /// dqn-train: environment steps per timed run.
+    /// dqn-train and drqn-train: environment steps per timed run.
     #[arg(long, default_value_t = 20_000)]
     steps: u64,
     /// Batch sizes.
@@ -160,6 +165,7 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
 
 #[derive(Debug, Serialize)]
 struct TrainRow {
+    algorithm: &'static str,
     variant: &'static str,
     env: String,
     steps: u64,
@@ -167,20 +173,38 @@ struct TrainRow {
     steps_per_s: f64,
 }
 
-/// DQN training speed per variant: median over `rounds` fresh runs (after a warm-up run).
-fn dqn_train(a: &BenchArgs) -> Result<()> {
+/// DQN or DRQN training speed per variant: median over `rounds` fresh runs (after a warm-up
+/// run), with the sweep's own settings.
+fn q_train(a: &BenchArgs, recurrent: bool) -> Result<()> {
     use crate::algos::dqn::DqnConfig;
+    use crate::algos::drqn::SequenceConfig;
     use crate::experiments::run::{self, EnvSpec, RunSpec};
     use crate::experiments::tables::VARIANTS;
     let env = EnvSpec::Freeway {
         setting: "8:8,pi:0".into(),
     };
+    let (base, sequence, frames) = if recurrent {
+        (DqnConfig::drqn(), Some(SequenceConfig::default()), 1)
+    } else {
+        (DqnConfig::default(), None, 3)
+    };
     if !a.json {
+        let what = match sequence {
+            Some(s) => format!(
+                "DRQN training on {}, GRU 8 then 8 ReLU, batches of {} sequences x {} steps",
+                env.name(),
+                base.batch,
+                s.length
+            ),
+            None => format!(
+                "DQN training on {}, 8-8 network, batches of {}",
+                env.name(),
+                base.batch
+            ),
+        };
         println!(
-            "DQN training on {}, 8-8 network, {} steps per run, {} updates per step",
-            env.name(),
-            a.steps,
-            DqnConfig::default().updates_per_step
+            "{what}, {} steps per run, {} updates per step",
+            a.steps, base.updates_per_step
         );
         println!("{:>10} {:>14}", "variant", "env steps/s");
     }
@@ -191,9 +215,10 @@ fn dqn_train(a: &BenchArgs) -> Result<()> {
             seed: 1,
             dqn: DqnConfig {
                 steps: a.steps,
-                ..DqnConfig::default()
+                ..base.clone()
             },
-            frames: 3,
+            recurrent: sequence,
+            frames,
         };
         let rate = median_rate(
             a.rounds,
@@ -202,6 +227,7 @@ fn dqn_train(a: &BenchArgs) -> Result<()> {
             |_| run::train(&spec, |_| {}).map(drop),
         )? * a.steps as f64;
         let row = TrainRow {
+            algorithm: spec.algorithm(),
             variant: variant.name(),
             env: env.name(),
             steps: a.steps,
@@ -220,10 +246,139 @@ fn dqn_train(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+#[derive(Debug, Serialize)]
+struct TableRow {
+    policy: String,
+    weight_bytes: usize,
+    file_bytes: usize,
+    us_per_action: f64,
+    max_action_error: f32,
+}
+
+/// The phase-table comparison of the README: a Hopper-sized phase actor (11-400-300-3, k = 4,
+/// random weights, tanh outputs in [-1, 1]) exact and as tables.
+fn phase_tables(a: &BenchArgs) -> Result<()> {
+    use crate::nn::Mlp;
+    use crate::policy_file::{self, PolicyMeta};
+    use phaserl_export::{Activation, Head, Interpolation, Provenance};
+    use phaserl_runtime::{Action, Policy, Workspace};
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let mlp = Mlp::<f32>::new(
+        Variant::Functioned { control_points: 4 },
+        &[11, 400, 300, 3],
+        &[Activation::Relu, Activation::Relu, Activation::Tanh],
+        &mut rng,
+    )?;
+    let (low, high) = ([-1.0f32; 3], [1.0f32; 3]);
+    let meta = PolicyMeta {
+        head: Head::Actor,
+        action_bounds: Some((&low, &high)),
+        estimator: None,
+        provenance: Provenance {
+            environment: "bench",
+            algorithm: "init",
+            seed: 1,
+            training_steps: 0,
+            trainer_version: crate::policy_file::TRAINER_VERSION,
+        },
+    };
+    let exact = policy_file::encode(&mlp, &meta)?;
+    let mut policies = vec![("exact spline (k = 4)".to_owned(), exact.clone())];
+    for (n, interp, name) in [
+        (50, Interpolation::Nearest, "nearest"),
+        (200, Interpolation::Nearest, "nearest"),
+        (1000, Interpolation::Nearest, "nearest"),
+        (10, Interpolation::Linear, "linear"),
+        (50, Interpolation::Linear, "linear"),
+        (200, Interpolation::Linear, "linear"),
+    ] {
+        policies.push((
+            format!("{n}-{name}"),
+            crate::phase_table::tabulate(&exact, n, interp)?,
+        ));
+    }
+    // 10,000 (observation, phase) pairs, phases uniform over several cycles.
+    let inputs: Vec<(Vec<f32>, f32)> = (0..10_000)
+        .map(|_| {
+            let obs = (0..11).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+            (obs, rng.random_range(-20.0f32..20.0))
+        })
+        .collect();
+    let mut ws = Box::new(Workspace::<512>::new());
+    let actions = |bytes: &[u8], ws: &mut Workspace<512>| -> Result<Vec<[f32; 3]>> {
+        let p = Policy::from_bytes(bytes)?;
+        inputs
+            .iter()
+            .map(|(o, ph)| match p.act(ws, o, *ph)?.action {
+                Action::Continuous(v) => Ok([v[0], v[1], v[2]]),
+                Action::Discrete(_) => Err(Error::Usage("not an actor".into())),
+            })
+            .collect()
+    };
+    let reference = actions(&exact, &mut ws)?;
+    if !a.json {
+        println!(
+            "Phase tables on a Hopper-sized phase actor (11-400-300-3, k = 4, random weights), {} timing rounds of 1000 actions",
+            a.rounds
+        );
+        println!(
+            "| policy | weight bytes | file bytes | us per action | largest action error (10,000 phases) |"
+        );
+        println!("|---|---|---|---|---|");
+    }
+    for (name, bytes) in &policies {
+        let got = actions(bytes, &mut ws)?;
+        let max_err = got
+            .iter()
+            .zip(&reference)
+            .flat_map(|(g, r)| g.iter().zip(r).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f32, f32::max);
+        let p = Policy::from_bytes(bytes)?;
+        let mut i = 0;
+        let rate = median_rate(
+            a.rounds,
+            1000,
+            || Ok(()),
+            |_| {
+                let (o, ph) = &inputs[i % inputs.len()];
+                i += 1;
+                std::hint::black_box(p.act(&mut *ws, o, *ph)?.outputs[0]);
+                Ok(())
+            },
+        )?;
+        let row = TableRow {
+            policy: name.clone(),
+            weight_bytes: 4 * p.network().file().payload().len(),
+            file_bytes: bytes.len(),
+            us_per_action: 1e6 / rate,
+            max_action_error: max_err,
+        };
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
+            );
+        } else {
+            println!(
+                "| {} | {} | {} | {:.1} | {:.2e} |",
+                row.policy,
+                row.weight_bytes,
+                row.file_bytes,
+                row.us_per_action,
+                row.max_action_error
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs the benchmark and prints a table (or JSON lines).
 pub fn run(a: BenchArgs) -> Result<()> {
-    if a.what == BenchWhat::DqnTrain {
-        return dqn_train(&a);
+    match a.what {
+        BenchWhat::DqnTrain => return q_train(&a, false),
+        BenchWhat::DrqnTrain => return q_train(&a, true),
+        BenchWhat::PhaseTable => return phase_tables(&a),
+        BenchWhat::Update => {}
     }
     if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {
         return Err(Error::Usage(

@@ -52,6 +52,59 @@ enum Command {
     Demo(DemoArgs),
     /// Measure the trainer's DDPG update throughput against faer's GEMM rate on the same shapes.
     Bench(crate::bench::BenchArgs),
+    /// Re-run the runtime over an episode log (from eval or act --record) and report the first
+    /// step whose outputs or action differ bit for bit; exit 0 only on a perfect match.
+    Replay(ReplayArgs),
+    /// What a policy costs a device: flash bytes, the RAM the runtime needs for it, and the
+    /// stack depth of one action.
+    Footprint(FootprintArgs),
+    /// Re-export a `phase` policy as a precomputed phase table (N weight sets around the cycle,
+    /// served by nearest sample or linear interpolation).
+    Export(ExportArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum InterpArg {
+    /// The nearest sample's weights: a plain network's cost per action.
+    Nearest,
+    /// Linear interpolation between the two samples around the phase.
+    Linear,
+}
+
+#[derive(clap::Args, Debug)]
+struct ExportArgs {
+    /// The `phase` policy file.
+    policy: PathBuf,
+    /// Weight sets to sample around the cycle.
+    #[arg(long, value_name = "N")]
+    table: usize,
+    /// How a phase between samples is served.
+    #[arg(long, value_enum, default_value = "linear")]
+    interp: InterpArg,
+    /// Where to write the table policy (atomically).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+struct FootprintArgs {
+    /// The policy file.
+    policy: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct ReplayArgs {
+    /// The episode log.
+    log: PathBuf,
+    /// The policy file that made it.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Print one JSON line.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -209,8 +262,10 @@ enum EnvArg {
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum AlgoArg {
-    /// DQN (Mnih et al. 2015).
+    /// DQN (Mnih et al. 2015) on the current and two previous frames.
     Dqn,
+    /// DRQN (Hausknecht and Stone 2015): a GRU first hidden layer, the current frame only.
+    Drqn,
 }
 
 /// The task a command runs on.
@@ -313,6 +368,12 @@ struct DqnArgs {
     /// Huber loss (delta 1) instead of the paper's squared error.
     #[arg(long)]
     huber: bool,
+    /// DRQN: steps per training sequence (default 8).
+    #[arg(long)]
+    sequence_length: Option<usize>,
+    /// DRQN: leading steps of each sequence left out of the loss (default 0).
+    #[arg(long)]
+    burn_in: Option<usize>,
 }
 
 impl DqnArgs {
@@ -326,6 +387,14 @@ impl DqnArgs {
         c.learning_starts = self.learning_starts.unwrap_or(c.learning_starts);
         c.updates_per_step = self.updates_per_step.unwrap_or(c.updates_per_step);
         c.huber |= self.huber;
+    }
+
+    fn sequence(&self) -> crate::algos::drqn::SequenceConfig {
+        let d = crate::algos::drqn::SequenceConfig::default();
+        crate::algos::drqn::SequenceConfig {
+            length: self.sequence_length.unwrap_or(d.length),
+            burn_in: self.burn_in.unwrap_or(d.burn_in),
+        }
     }
 }
 
@@ -353,6 +422,9 @@ struct EvalArgs {
     /// Also write the JSON line to this file (atomically).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Record every step (observation, phase, outputs, action) into this episode log.
+    #[arg(long, value_name = "LOG")]
+    record: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -389,6 +461,9 @@ struct ReproduceArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     threads: Option<usize>,
+    /// Only this family's columns (default: both DQN and DRQN).
+    #[arg(long, value_enum)]
+    algo: Option<AlgoArg>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -427,6 +502,9 @@ struct ActArgs {
     /// Print one JSON line.
     #[arg(long)]
     json: bool,
+    /// Record the steps into this episode log (for `phaserl replay`).
+    #[arg(long, value_name = "LOG")]
+    record: Option<PathBuf>,
 }
 
 /// Parses `args` (program name first) and runs the command.
@@ -459,6 +537,9 @@ where
         Command::Reproduce(a) => reproduce(a),
         Command::Demo(a) => demo(a),
         Command::Bench(a) => crate::bench::run(a),
+        Command::Replay(a) => replay(a),
+        Command::Footprint(a) => footprint(a),
+        Command::Export(a) => export(a),
     }
 }
 
@@ -629,11 +710,16 @@ fn inspect(a: InspectArgs) -> Result<()> {
         println!(
             "{}: phaserl policy, format version {}",
             a.policy.display(),
-            phaserl_export::FORMAT_VERSION
+            file.version()
         );
         println!("  {} bytes, CRC-32 {:#010x}", bytes.len(), file.checksum());
+        let sets = if matches!(h.variant, Variant::Table { .. }) {
+            "precomputed weight set"
+        } else {
+            "control point"
+        };
         println!(
-            "  variant {} with {} control point{}",
+            "  variant {} with {} {sets}{}",
             h.variant.name(),
             k,
             if k == 1 { "" } else { "s" }
@@ -711,7 +797,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
         r.as_ref().map(|r| file.array(r).iter().collect::<Vec<_>>())
     };
     let out = InspectJson {
-        format_version: phaserl_export::FORMAT_VERSION,
+        format_version: file.version(),
         variant: h.variant.name(),
         k,
         head: head_name(h.head),
@@ -765,7 +851,7 @@ struct ActJson<'a> {
 fn act(a: ActArgs) -> Result<()> {
     let bytes = policy_file::read(&a.policy)?;
     let mut ws = Box::new(Workspace::<CLI_CAPACITY>::new());
-    let policy = Policy::load(&bytes, &ws)?;
+    let policy = Policy::load(&bytes, &*ws)?;
     let numbers = |s: &str, what: &str| -> Result<Vec<f32>> {
         s.split(',')
             .map(|v| {
@@ -796,8 +882,15 @@ fn act(a: ActArgs) -> Result<()> {
         )));
     }
     let mut state = Box::new(RecurrentState::<CLI_CAPACITY>::new());
-    for (o, &p) in obs.iter().zip(&phases) {
-        let d = policy.step(&mut ws, &mut state, o, p)?;
+    let mut log = match &a.record {
+        Some(_) => Some(crate::replay_log::Recorder::new(&policy, "sequence", 0)?),
+        None => None,
+    };
+    for (t, (o, &p)) in obs.iter().zip(&phases).enumerate() {
+        let d = policy.step(&mut *ws, &mut state, o, p)?;
+        if let Some(log) = &mut log {
+            log.push(t == 0, o, p, &d)?;
+        }
         let action = match d.action {
             Action::Discrete(i) => ActionJson::Discrete(i),
             Action::Continuous(v) => ActionJson::Continuous(v),
@@ -819,13 +912,24 @@ fn act(a: ActArgs) -> Result<()> {
             }
         }
     }
+    if let (Some(path), Some(log)) = (&a.record, log) {
+        policy_file::write_atomic(path, &log.into_bytes())?;
+    }
     Ok(())
 }
 
 fn train(a: TrainArgs) -> Result<()> {
+    use crate::algos::dqn::DqnConfig;
     use crate::experiments::run::{self, RunSpec};
-    let AlgoArg::Dqn = a.algo;
-    let mut dqn = crate::algos::dqn::DqnConfig::default();
+    let (mut dqn, recurrent, frames) = match a.algo {
+        AlgoArg::Dqn => (DqnConfig::default(), None, 3),
+        AlgoArg::Drqn => (DqnConfig::drqn(), Some(a.dqn.sequence()), 1),
+    };
+    if recurrent.is_none() && (a.dqn.sequence_length.is_some() || a.dqn.burn_in.is_some()) {
+        return Err(Error::Usage(
+            "--sequence-length and --burn-in are DRQN's (add --algo drqn)".into(),
+        ));
+    }
     if let Some(steps) = a.steps {
         dqn.steps = steps;
     }
@@ -835,7 +939,8 @@ fn train(a: TrainArgs) -> Result<()> {
         variant: variant_of(a.variant, a.k)?,
         seed: a.seed,
         dqn,
-        frames: 3,
+        recurrent,
+        frames,
     };
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
@@ -876,7 +981,6 @@ fn train(a: TrainArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    use crate::experiments::eval::evaluate;
     let start = a.start;
     let spec = a.task.spec()?;
     let bytes = match (&a.policy, a.random) {
@@ -894,7 +998,25 @@ fn eval(a: EvalArgs) -> Result<()> {
         (p.network().observation_dim() / crate::experiments::run::GRID_FRAME).max(1)
     });
     let mut env = spec.build(start, a.seed, frames)?;
-    let stats = evaluate(&mut env, policy.as_ref(), a.episodes, a.seed)?;
+    let mut log = match (&a.record, &policy) {
+        (Some(_), Some(p)) => Some(crate::replay_log::Recorder::new(p, &spec.name(), a.seed)?),
+        (Some(_), None) => {
+            return Err(Error::Usage(
+                "--record needs a policy file (a random policy has nothing to replay)".into(),
+            ));
+        }
+        (None, _) => None,
+    };
+    let stats = crate::experiments::eval::evaluate_recorded(
+        &mut env,
+        policy.as_ref(),
+        a.episodes,
+        a.seed,
+        log.as_mut(),
+    )?;
+    if let (Some(path), Some(log)) = (&a.record, log) {
+        policy_file::write_atomic(path, &log.into_bytes())?;
+    }
     let name = a
         .policy
         .as_ref()
@@ -918,6 +1040,119 @@ fn eval(a: EvalArgs) -> Result<()> {
         );
         println!("  return {:.1} +- {:.1}", stats.ret.mean, stats.ret.ci95);
     }
+    Ok(())
+}
+
+fn replay(a: ReplayArgs) -> Result<()> {
+    use phaserl_runtime::Difference;
+    let bytes = policy_file::read(&a.policy)?;
+    let log_bytes = policy_file::read(&a.log)?;
+    let mut ws = Box::new(Workspace::<CLI_CAPACITY>::new());
+    let policy = Policy::load(&bytes, &*ws)?;
+    let log = phaserl_export::Log::parse(&log_bytes)
+        .map_err(|e| Error::Usage(format!("{}: not an episode log: {e}", a.log.display())))?;
+    let mut state = vec![0.0f32; policy.network().state_len()];
+    let r = phaserl_runtime::replay(&policy, &log, &mut *ws, &mut state)?;
+    let (step, what) = match r.mismatch {
+        None => (None, None),
+        Some(m) => (
+            Some(m.step),
+            Some(match m.difference {
+                Difference::Output {
+                    index,
+                    logged,
+                    replayed,
+                } => format!(
+                    "output {index}: logged {logged:#010x} ({}), replayed {replayed:#010x} ({})",
+                    f32::from_bits(logged),
+                    f32::from_bits(replayed)
+                ),
+                Difference::Action => "the action (the outputs agree)".to_owned(),
+                Difference::Refused(e) => format!("the runtime refuses the logged inputs: {e}"),
+                Difference::Undecodable => "the step's bytes cannot be decoded".to_owned(),
+                _ => "unknown difference".to_owned(),
+            }),
+        ),
+    };
+    if a.json {
+        let line = serde_json::json!({
+            "matched": r.matched,
+            "exact": r.is_exact(),
+            "first_mismatch": step,
+            "difference": what,
+        });
+        println!("{line}");
+    } else if r.is_exact() {
+        println!("{} steps replayed bit for bit", r.matched);
+    } else {
+        println!(
+            "{} steps match; step {} differs: {}",
+            r.matched,
+            step.unwrap_or(0),
+            what.clone().unwrap_or_default()
+        );
+    }
+    if r.is_exact() {
+        Ok(())
+    } else {
+        Err(Error::Usage(format!(
+            "replay differs from the log at step {}",
+            step.unwrap_or(0)
+        )))
+    }
+}
+
+fn export(a: ExportArgs) -> Result<()> {
+    use phaserl_export::Interpolation;
+    let bytes = policy_file::read(&a.policy)?;
+    let interpolation = match a.interp {
+        InterpArg::Nearest => Interpolation::Nearest,
+        InterpArg::Linear => Interpolation::Linear,
+    };
+    let table = crate::phase_table::tabulate(&bytes, a.table, interpolation)?;
+    policy_file::write_atomic(&a.out, &table)?;
+    println!(
+        "wrote {} ({} bytes: {} weight sets, {})",
+        a.out.display(),
+        table.len(),
+        a.table,
+        Variant::Table {
+            samples: a.table as u16,
+            interpolation
+        }
+        .name()
+    );
+    Ok(())
+}
+
+fn footprint(a: FootprintArgs) -> Result<()> {
+    let bytes = policy_file::read(&a.policy)?;
+    let f = crate::footprint::of(&bytes)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string(&f).map_err(|e| Error::Usage(e.to_string()))?
+        );
+        return Ok(());
+    }
+    println!("{}:", a.policy.display());
+    println!(
+        "  flash  {:>9} bytes  (the policy file, read in place; {} of them weights and constants)",
+        f.flash_bytes, f.payload_bytes
+    );
+    println!(
+        "  RAM    {:>9} bytes  = Workspace<{}> {} + RecurrentState {} + estimator {}",
+        f.ram_bytes,
+        f.workspace_values,
+        f.workspace_bytes,
+        f.recurrent_state_bytes,
+        f.estimator_state_bytes
+    );
+    println!(
+        "  stack  {:>9} bytes  (deepest use by one step, measured by stack painting on this build: {})",
+        f.stack_bytes,
+        std::env::consts::ARCH
+    );
     Ok(())
 }
 
@@ -948,7 +1183,12 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         tables::SweepSize::FULL
     };
     size.seeds = a.seeds.unwrap_or(size.seeds);
-    let runs = table.plan(size);
+    let families: Vec<tables::Family> = match a.algo {
+        None => tables::Family::ALL.to_vec(),
+        Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
+        Some(AlgoArg::Drqn) => vec![tables::Family::Recurrent],
+    };
+    let runs = table.plan(size, &families);
     let suffix = if a.quick { "-quick" } else { "" };
     let dir = a
         .collect
@@ -1004,20 +1244,35 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     );
     let mut curves_md = String::from("\n## Learning curves\n\n");
     for (row, env) in table.rows().iter().enumerate() {
-        let png = format!("{}_row{row}.png", table.name());
-        let per_variant: Vec<(String, Vec<Vec<f64>>)> = tables::VARIANTS
-            .iter()
-            .map(|&v| {
-                let seeds = finished
-                    .iter()
-                    .filter(|f| f.planned.row == row && f.planned.spec.variant == v)
-                    .map(|f| f.returns.clone())
-                    .collect();
-                (v.name().to_owned(), seeds)
-            })
-            .collect();
-        plot::learning_curves(&results.join(&png), &env.name(), &per_variant)?;
-        curves_md.push_str(&format!("![{}]({png})\n", env.name()));
+        for &family in &families {
+            // Feed-forward curves keep their original names; recurrent ones add `_drqn`.
+            let (png, title) = match family {
+                tables::Family::FeedForward => {
+                    (format!("{}_row{row}.png", table.name()), env.name())
+                }
+                tables::Family::Recurrent => (
+                    format!("{}_row{row}_drqn.png", table.name()),
+                    format!("{} (DRQN)", env.name()),
+                ),
+            };
+            let per_variant: Vec<(String, Vec<Vec<f64>>)> = tables::VARIANTS
+                .iter()
+                .map(|&v| {
+                    let seeds = finished
+                        .iter()
+                        .filter(|f| {
+                            f.planned.row == row
+                                && f.planned.spec.variant == v
+                                && tables::Family::of(&f.planned.spec) == family
+                        })
+                        .map(|f| f.returns.clone())
+                        .collect();
+                    (v.name().to_owned(), seeds)
+                })
+                .collect();
+            plot::learning_curves(&results.join(&png), &title, &per_variant)?;
+            curves_md.push_str(&format!("![{title}]({png})\n"));
+        }
     }
     header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
     let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
@@ -1070,6 +1325,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             variant,
             seed: a.seed,
             dqn,
+            recurrent: None,
             frames: 3,
         };
         let t = std::time::Instant::now();

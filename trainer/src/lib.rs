@@ -12,7 +12,10 @@ pub mod cli;
 pub mod envs;
 mod error;
 pub mod experiments;
+pub mod footprint;
 pub mod nn;
+pub mod phase_table;
 pub mod policy_file;
+pub mod replay_log;
 
 pub use error::{Error, Result};

@@ -430,3 +430,195 @@ fn recurrent_policies_inspect_and_act_over_sequences() {
         ps,
     ]));
 }
+
+#[test]
+fn train_algo_drqn_writes_a_recurrent_policy_that_eval_runs() {
+    let out = tmp("drqn-run");
+    let o = out.to_str().unwrap();
+    ok(&phaserl(&[
+        "train",
+        "--env",
+        "freeway",
+        "--algo",
+        "drqn",
+        "--variant",
+        "phase",
+        "--steps",
+        "1500",
+        "--sequence-length",
+        "6",
+        "--quiet",
+        "--out",
+        o,
+    ]));
+    let policy = out.join("policy.phrl");
+    let p = policy.to_str().unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["inspect", p, "--json"]))).unwrap();
+    assert_eq!(json["provenance"]["algorithm"], "drqn");
+    assert_eq!(json["observation_dim"], 10, "the current frame only");
+    let layers = json["layers"].as_array().unwrap();
+    assert_eq!(layers[0]["kind"], "gru");
+    assert_eq!(layers[0]["hidden"], 8);
+    assert_eq!(layers[1]["kind"], "dense");
+    assert_eq!(layers.last().unwrap()["out"], 5);
+    let eval: serde_json::Value = serde_json::from_str(&ok(&phaserl(&[
+        "eval",
+        p,
+        "--env",
+        "freeway",
+        "--episodes",
+        "20",
+        "--start",
+        "5,0",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(eval["episodes"], 20);
+    assert!(eval["mean_steps"].as_f64().unwrap() >= 1.0);
+    // DRQN-only flags without --algo drqn are refused, not ignored.
+    let err = fails_cleanly(&phaserl(&[
+        "train",
+        "--env",
+        "wind",
+        "--burn-in",
+        "2",
+        "--quiet",
+        "--out",
+        o,
+    ]));
+    assert!(err.contains("--algo drqn"), "{err}");
+}
+
+#[test]
+fn record_replay_export_and_footprint() {
+    let p = tmp("rec-policy.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,8,8,5",
+        "--variant",
+        "phase",
+        "--seed",
+        "3",
+        "--out",
+        ps,
+    ]));
+    let log = tmp("rec.log");
+    let ls = log.to_str().unwrap();
+    ok(&phaserl(&[
+        "eval",
+        ps,
+        "--env",
+        "freeway",
+        "--episodes",
+        "2",
+        "--start",
+        "5,0",
+        "--record",
+        ls,
+    ]));
+    let out = ok(&phaserl(&["replay", ls, "--policy", ps]));
+    assert!(out.contains("steps replayed bit for bit"), "{out}");
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["replay", ls, "--policy", ps, "--json"]))).unwrap();
+    assert_eq!(json["exact"], true);
+    assert!(json["matched"].as_u64().unwrap() >= 2);
+    // A flipped bit in the last step: exit 1, the step named.
+    let mut bytes = std::fs::read(&log).unwrap();
+    let n = bytes.len();
+    bytes[n - 3] ^= 0x01;
+    let bad = tmp("rec-bad.log");
+    std::fs::write(&bad, &bytes).unwrap();
+    let o = phaserl(&["replay", bad.to_str().unwrap(), "--policy", ps, "--json"]);
+    let err = fails_cleanly(&o);
+    assert!(err.contains("differs from the log at step"), "{err}");
+    let line: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        line["first_mismatch"],
+        json["matched"].as_u64().unwrap() - 1
+    );
+    // Another policy's log is refused.
+    let other = tmp("rec-other.phrl");
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,8,8,5",
+        "--seed",
+        "4",
+        "--out",
+        other.to_str().unwrap(),
+    ]));
+    let err = fails_cleanly(&phaserl(&[
+        "replay",
+        ls,
+        "--policy",
+        other.to_str().unwrap(),
+    ]));
+    assert!(err.contains("log was made by policy"), "{err}");
+
+    // A phase table of it.
+    let t = tmp("rec-table.phrl");
+    let ts = t.to_str().unwrap();
+    ok(&phaserl(&[
+        "export", ps, "--table", "20", "--interp", "nearest", "--out", ts,
+    ]));
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["inspect", ts, "--json"]))).unwrap();
+    assert_eq!(j["variant"], "phase-table-nearest");
+    assert_eq!(j["k"], 20);
+    assert_eq!(j["format_version"], 3);
+    ok(&phaserl(&[
+        "act",
+        ts,
+        "--obs",
+        &vec!["0.5"; 30].join(","),
+        "--phase",
+        "2.0",
+    ]));
+    let np = tmp("rec-np.phrl");
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,8,5",
+        "--variant",
+        "np",
+        "--out",
+        np.to_str().unwrap(),
+    ]));
+    let err = fails_cleanly(&phaserl(&[
+        "export",
+        np.to_str().unwrap(),
+        "--table",
+        "20",
+        "--out",
+        ts,
+    ]));
+    assert!(err.contains("from a `phase` policy"), "{err}");
+
+    // Footprint: flash is the file, RAM the two buffers plus the GRU state.
+    let r = tmp("rec-recurrent.phrl");
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "10,16,8,5",
+        "--recurrent",
+        "--out",
+        r.to_str().unwrap(),
+    ]));
+    for (file, state) in [(&p, 0), (&r, 16 * 4)] {
+        let f: serde_json::Value = serde_json::from_str(&ok(&phaserl(&[
+            "footprint",
+            file.to_str().unwrap(),
+            "--json",
+        ])))
+        .unwrap();
+        let u = |k: &str| f[k].as_u64().unwrap();
+        assert_eq!(u("flash_bytes"), std::fs::metadata(file).unwrap().len());
+        assert_eq!(u("recurrent_state_bytes"), state);
+        assert_eq!(u("workspace_bytes"), 8 * u("workspace_values"));
+        assert_eq!(u("ram_bytes"), u("workspace_bytes") + state);
+        assert!(u("stack_bytes") > 0 && u("stack_bytes") < 65536, "{f}");
+    }
+}

@@ -3,7 +3,8 @@
 
 use phaserl_export::Variant;
 use phaserl_runtime::{Action, Policy, Workspace};
-use phaserl_trainer::algos::dqn::{self, Dqn, DqnConfig};
+use phaserl_trainer::algos::dqn::{self, Dqn, DqnConfig, QAgent};
+use phaserl_trainer::algos::drqn::SequenceConfig;
 use phaserl_trainer::algos::replay::{ReplayBuffer, Transition};
 use phaserl_trainer::envs::{ActionSpace, Environment, Step};
 use phaserl_trainer::experiments::run::{self, EnvSpec, RunSpec};
@@ -51,6 +52,7 @@ fn target_network_changes_only_on_sync() {
             next_obs: &[v, v, v],
             next_phase: v,
             terminated: i % 5 == 0,
+            truncated: false,
         });
     }
     let before = agent.target_network().params().to_vec();
@@ -239,21 +241,46 @@ fn only_phase_aware_networks_solve_a_phase_bandit() {
     assert!(ip >= 0.95, "sin/cos input network: {ip}");
 }
 
-#[test]
-fn identical_runs_give_identical_logs_and_policy_bytes() {
-    let spec = RunSpec {
+/// A wind run of `steps` steps, feed-forward DQN or (with `recurrent`) DRQN.
+fn wind_run(variant: Variant, seed: u64, steps: u64, recurrent: Option<SequenceConfig>) -> RunSpec {
+    let base = match recurrent {
+        Some(_) => DqnConfig::drqn(),
+        None => DqnConfig::default(),
+    };
+    RunSpec {
         env: EnvSpec::Wind {
             p_wind: 0.6,
             directions: 8,
         },
-        variant: Variant::Functioned { control_points: 4 },
-        seed: 7,
-        dqn: DqnConfig {
-            steps: 3000,
-            ..DqnConfig::default()
-        },
-        frames: 3,
-    };
+        variant,
+        seed,
+        dqn: DqnConfig { steps, ..base },
+        recurrent,
+        frames: if recurrent.is_some() { 1 } else { 3 },
+    }
+}
+
+#[test]
+fn identical_runs_give_identical_logs_and_policy_bytes() {
+    identical_runs(wind_run(
+        Variant::Functioned { control_points: 4 },
+        7,
+        3000,
+        None,
+    ));
+}
+
+#[test]
+fn identical_drqn_runs_give_identical_logs_and_policy_bytes() {
+    identical_runs(wind_run(
+        Variant::Functioned { control_points: 4 },
+        7,
+        2000,
+        Some(SequenceConfig::default()),
+    ));
+}
+
+fn identical_runs(spec: RunSpec) {
     let a = run::train(&spec, |_| {}).unwrap();
     let b = run::train(&spec, |_| {}).unwrap();
     assert!(!a.episodes.is_empty());
@@ -271,23 +298,32 @@ fn identical_runs_give_identical_logs_and_policy_bytes() {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_never_stopping() {
+    resume_equals_whole(wind_run(Variant::InputSinCos, 3, 4000, None));
+}
+
+#[test]
+fn resuming_a_drqn_run_equals_never_stopping() {
+    // The acting hidden state at the checkpoint is mid-episode: it must be saved too.
+    resume_equals_whole(wind_run(
+        Variant::Functioned { control_points: 4 },
+        3,
+        4000,
+        Some(SequenceConfig {
+            length: 6,
+            burn_in: 2,
+        }),
+    ));
+}
+
+fn resume_equals_whole(spec: RunSpec) {
     use phaserl_trainer::experiments::run::{Checkpointing, train_checkpointed};
-    let spec = RunSpec {
-        env: EnvSpec::Wind {
-            p_wind: 0.4,
-            directions: 8,
-        },
-        variant: Variant::InputSinCos,
-        seed: 3,
-        dqn: DqnConfig {
-            steps: 4000,
-            ..DqnConfig::default()
-        },
-        frames: 3,
-    };
     let whole = run::train(&spec, |_| {}).unwrap();
     // Stop after the first checkpoint (1,500 steps), as a killed process would, then resume.
-    let dir = std::env::temp_dir().join(format!("phaserl-resume-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "phaserl-resume-{}-{}",
+        spec.algorithm(),
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     let short = RunSpec {
         dqn: DqnConfig {

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use phaserl_trainer::experiments::tables::{SweepSize, Table, collect, execute_all};
+use phaserl_trainer::experiments::tables::{Family, SweepSize, Table, collect, execute_all};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("phaserl-sweep-{}-{name}", std::process::id()));
@@ -42,8 +42,13 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn worker_count_does_not_change_any_run() {
-    let runs = Table::Two.plan(tiny());
+    let runs = Table::Two.plan(tiny(), &Family::ALL);
+    // The first row: four DQN and four DRQN runs.
     let runs = &runs[..8];
+    assert_eq!(
+        runs.iter().filter(|r| r.spec.recurrent.is_some()).count(),
+        4
+    );
     let (one, two) = (tmp("one"), tmp("two"));
     execute_all(&one, runs, tiny().episodes, 1, |_| {}).unwrap();
     execute_all(&two, runs, tiny().episodes, 2, |_| {}).unwrap();
@@ -56,6 +61,21 @@ fn worker_count_does_not_change_any_run() {
 #[test]
 fn a_plan_runs_through_xargs_and_collects_into_the_table() {
     let exe = env!("CARGO_BIN_EXE_phaserl");
+    let both = Command::new(exe)
+        .args(["reproduce", "table2", "--quick", "--plan"])
+        .output()
+        .unwrap();
+    let both = String::from_utf8(both.stdout).unwrap();
+    assert_eq!(
+        both.lines().count(),
+        6 * 2 * 4 * 2,
+        "6 rows x 2 families x 4 variants x 2 seeds"
+    );
+    assert_eq!(
+        both.lines().filter(|l| l.contains("--algo drqn")).count(),
+        48
+    );
+    // The rest runs the DQN half, to keep the test short.
     let dir = tmp("plan");
     let plan = Command::new(exe)
         .args([
@@ -64,6 +84,8 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
             "--quick",
             "--seeds",
             "1",
+            "--algo",
+            "dqn",
             "--plan",
             "--out",
         ])
@@ -102,6 +124,8 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
             "--quick",
             "--seeds",
             "1",
+            "--algo",
+            "dqn",
             "--collect",
         ])
         .arg(&dir)
@@ -134,6 +158,8 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
             "--quick",
             "--seeds",
             "1",
+            "--algo",
+            "dqn",
             "--collect",
         ])
         .arg(&dir)

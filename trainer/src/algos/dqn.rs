@@ -7,12 +7,14 @@ use phaserl_runtime::Action;
 use phaserl_runtime::policy::argmax;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::Result;
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment};
 use crate::nn::{Adam, Mlp, MlpCache, Par};
+use crate::policy_file::{self, PolicyMeta};
 
 /// DQN's hyperparameters. The defaults are the ones every table in `results/` uses, identical
 /// for every variant. The paper fixes the network (8-8 ReLU, linear output), Adam at 1e-4, the
@@ -70,6 +72,15 @@ impl Default for DqnConfig {
 }
 
 impl DqnConfig {
+    /// DRQN's defaults: DQN's, except one update per step, since each update already trains on
+    /// a batch of whole sequences (32 x 8 steps, twice the 4 x 32 steps DQN's four updates see).
+    pub fn drqn() -> Self {
+        DqnConfig {
+            updates_per_step: 1,
+            ..DqnConfig::default()
+        }
+    }
+
     /// Epsilon after `step` steps: linear from start to end over `epsilon_decay` steps.
     pub fn epsilon(&self, step: u64) -> f32 {
         let f = (step as f64 / self.epsilon_decay.max(1) as f64).min(1.0) as f32;
@@ -90,6 +101,29 @@ pub struct EpisodeRecord {
     pub steps: u32,
     /// Sum of rewards.
     pub ret: f32,
+}
+
+/// What the epsilon-greedy training loop ([`DqnTraining`]) needs from a Q-learning agent, so
+/// DQN and DRQN share one loop, one checkpoint format and one log.
+pub trait QAgent: Clone + Serialize + DeserializeOwned {
+    /// The algorithm's name in policy files' provenance and on the command line.
+    const ALGORITHM: &'static str;
+    /// Hyperparameters.
+    fn config(&self) -> &DqnConfig;
+    /// The online network as policy-file bytes.
+    fn policy_bytes(&self, meta: &PolicyMeta<'_>) -> Result<Vec<u8>>;
+    /// A new episode starts (a recurrent agent forgets its state).
+    fn begin_episode(&mut self) {}
+    /// The greedy action at this step (ties to the lowest index, as on the device).
+    fn greedy(&mut self, obs: &[f32], phase: f32) -> Result<usize>;
+    /// This step's action is random: a recurrent agent still reads the observation.
+    fn observe(&mut self, _obs: &[f32], _phase: f32) -> Result<()> {
+        Ok(())
+    }
+    /// One gradient step on what `replay` holds; returns the loss.
+    fn update(&mut self, replay: &ReplayBuffer, rng: &mut Xoshiro256PlusPlus) -> Result<f32>;
+    /// Copies the online network into the target network.
+    fn sync_target(&mut self);
 }
 
 /// The Q-network, its target copy and the optimiser.
@@ -149,16 +183,26 @@ impl Dqn {
     pub fn target_network(&self) -> &Mlp<f32> {
         &self.target
     }
+}
 
-    /// Copies the online network into the target network.
-    pub fn sync_target(&mut self) {
+impl QAgent for Dqn {
+    const ALGORITHM: &'static str = "dqn";
+
+    fn config(&self) -> &DqnConfig {
+        &self.config
+    }
+
+    fn policy_bytes(&self, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
+        policy_file::encode(&self.online, meta)
+    }
+
+    fn sync_target(&mut self) {
         self.target
             .params_mut()
             .copy_from_slice(self.online.params());
     }
 
-    /// The greedy action (ties to the lowest index, as on the device).
-    pub fn greedy(&mut self, obs: &[f32], phase: f32) -> Result<usize> {
+    fn greedy(&mut self, obs: &[f32], phase: f32) -> Result<usize> {
         Ok(argmax(self.online.forward(
             obs,
             &[phase],
@@ -168,8 +212,8 @@ impl Dqn {
         )?))
     }
 
-    /// One gradient step on a batch sampled from `replay`; returns the mean loss.
-    pub fn update(&mut self, replay: &ReplayBuffer, rng: &mut Xoshiro256PlusPlus) -> Result<f32> {
+    /// One gradient step on a batch of single transitions; returns the mean loss.
+    fn update(&mut self, replay: &ReplayBuffer, rng: &mut Xoshiro256PlusPlus) -> Result<f32> {
         let n = self.config.batch;
         replay.sample(rng, n, &mut self.batch);
         let b = &self.batch;
@@ -215,12 +259,13 @@ impl Dqn {
     }
 }
 
-/// A DQN training run in progress: the agent, its replay buffer, its random source and where
-/// the current episode stands. Serialisable, so a run can stop at any step and resume with the
-/// same result as never stopping.
+/// A DQN or DRQN training run in progress: the agent, its replay buffer, its random source and
+/// where the current episode stands. Serialisable, so a run can stop at any step and resume
+/// with the same result as never stopping.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct DqnTraining {
-    agent: Dqn,
+#[serde(bound = "A: QAgent")]
+pub struct DqnTraining<A = Dqn> {
+    agent: A,
     replay: ReplayBuffer,
     rng: Xoshiro256PlusPlus,
     actions: usize,
@@ -232,23 +277,38 @@ pub struct DqnTraining {
     obs: Vec<f32>,
 }
 
-impl DqnTraining {
-    /// A fresh run on `env` (which it resets with a seed derived from `seed`).
+impl DqnTraining<Dqn> {
+    /// A fresh DQN run on `env` (which it resets with a seed derived from `seed`).
     pub fn new<E: Environment + ?Sized>(
         env: &mut E,
         variant: Variant,
         config: DqnConfig,
         seed: u64,
     ) -> Result<Self> {
+        Self::with_agent(env, seed, |obs, actions, rng| {
+            Dqn::new(variant, obs, actions, config, rng)
+        })
+    }
+}
+
+impl<A: QAgent> DqnTraining<A> {
+    /// A fresh run on `env` (which it resets with a seed derived from `seed`) of the agent that
+    /// `make(observation width, actions, rng)` builds from the run's random source.
+    pub fn with_agent<E: Environment + ?Sized>(
+        env: &mut E,
+        seed: u64,
+        make: impl FnOnce(usize, usize, &mut Xoshiro256PlusPlus) -> Result<A>,
+    ) -> Result<Self> {
         let ActionSpace::Discrete(actions) = env.action_space() else {
             return Err(crate::Error::Usage(
-                "DQN needs a discrete action space".into(),
+                "Q-learning needs a discrete action space".into(),
             ));
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let replay = ReplayBuffer::new(config.replay, env.observation_dim(), 1);
-        let agent = Dqn::new(variant, env.observation_dim(), actions, config, &mut rng)?;
+        let mut agent = make(env.observation_dim(), actions, &mut rng)?;
+        let replay = ReplayBuffer::new(agent.config().replay, env.observation_dim(), 1);
         env.reset(Some(seed ^ 0x9e37_79b9_7f4a_7c15));
+        agent.begin_episode();
         Ok(DqnTraining {
             agent,
             replay,
@@ -270,11 +330,11 @@ impl DqnTraining {
 
     /// Whether all `config.steps` steps are done.
     pub fn finished(&self) -> bool {
-        self.step >= self.agent.config.steps
+        self.step >= self.agent.config().steps
     }
 
     /// The agent.
-    pub fn agent(&self) -> &Dqn {
+    pub fn agent(&self) -> &A {
         &self.agent
     }
 
@@ -286,12 +346,13 @@ impl DqnTraining {
         until: u64,
         mut on_episode: impl FnMut(&EpisodeRecord),
     ) -> Result<()> {
-        let until = until.min(self.agent.config.steps);
+        let until = until.min(self.agent.config().steps);
         while self.step < until {
-            let c = &self.agent.config;
+            let c = self.agent.config();
             let phase = env.phase();
             let explore = self.rng.random::<f32>() < c.epsilon(self.step);
             let a = if explore {
+                self.agent.observe(&self.obs, phase)?;
                 self.rng.random_range(0..self.actions)
             } else {
                 self.agent.greedy(&self.obs, phase)?
@@ -305,6 +366,7 @@ impl DqnTraining {
                 next_obs: env.observation(),
                 next_phase: env.phase(),
                 terminated: s.terminated,
+                truncated: s.truncated,
             });
             self.step += 1;
             self.episode_steps += 1;
@@ -320,11 +382,12 @@ impl DqnTraining {
                 self.episode += 1;
                 (self.episode_steps, self.episode_return) = (0, 0.0);
                 env.reset(None);
+                self.agent.begin_episode();
                 self.start_phase = env.phase();
             }
             self.obs.clear();
             self.obs.extend_from_slice(env.observation());
-            let c = &self.agent.config;
+            let c = self.agent.config();
             let (learn, updates, sync) = (
                 self.step >= c.learning_starts,
                 c.updates_per_step,

@@ -2,4 +2,5 @@
 
 pub mod ddpg;
 pub mod dqn;
+pub mod drqn;
 pub mod replay;

@@ -1,4 +1,5 @@
-//! Experience replay: a fixed-capacity ring of transitions, sampled uniformly.
+//! Experience replay: a fixed-capacity ring of transitions, sampled uniformly as single
+//! transitions (DQN, DDPG) or as runs of consecutive steps of one episode (DRQN).
 
 use rand::{Rng, RngExt};
 
@@ -19,6 +20,8 @@ pub struct Transition<'a> {
     pub next_phase: f32,
     /// Whether the step ended in a terminal state (no bootstrapping).
     pub terminated: bool,
+    /// Whether the episode was cut off after the step (it ends, but bootstraps).
+    pub truncated: bool,
 }
 
 /// A uniformly sampled batch, row-major.
@@ -55,6 +58,32 @@ pub struct ReplayBuffer {
     next_phases: Vec<f32>,
     rewards: Vec<f32>,
     done: Vec<f32>,
+    /// Which episode each transition belongs to, counted from 0.
+    episodes: Vec<u64>,
+    episode: u64,
+}
+
+/// Sequences of consecutive steps, time-major: entry `t` of each field holds step `t` of every
+/// sequence, row-major over sequences. A sequence that meets its episode's end early is padded
+/// with zeros and masked out from there.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SequenceBatch {
+    /// Steps per sequence.
+    pub steps: usize,
+    /// Sequences.
+    pub sequences: usize,
+    /// `steps + 1` entries of `sequences x obs`: entry `t + 1` is the observation after step `t`.
+    pub obs: Vec<Vec<f32>>,
+    /// `steps + 1` entries of `sequences`, the phases of `obs`.
+    pub phases: Vec<Vec<f32>>,
+    /// `steps` entries of `sequences x action width`.
+    pub actions: Vec<Vec<f32>>,
+    /// `steps` entries of `sequences`.
+    pub rewards: Vec<Vec<f32>>,
+    /// `steps` entries of `sequences`, 1 where the step terminated.
+    pub done: Vec<Vec<f32>>,
+    /// `steps` entries of `sequences`, 1 where the step is real, 0 where it is padding.
+    pub mask: Vec<Vec<f32>>,
 }
 
 impl Batch {
@@ -86,6 +115,8 @@ impl ReplayBuffer {
             next_phases: vec![0.0; capacity],
             rewards: vec![0.0; capacity],
             done: vec![0.0; capacity],
+            episodes: vec![0; capacity],
+            episode: 0,
         }
     }
 
@@ -109,6 +140,10 @@ impl ReplayBuffer {
         self.next_phases[i] = t.next_phase;
         self.rewards[i] = t.reward;
         self.done[i] = if t.terminated { 1.0 } else { 0.0 };
+        self.episodes[i] = self.episode;
+        if t.terminated || t.truncated {
+            self.episode += 1;
+        }
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
@@ -143,6 +178,67 @@ impl ReplayBuffer {
             out.done.push(self.done[i]);
         }
     }
+
+    /// Where the `age`-th oldest transition held lives in the ring.
+    fn slot(&self, age: usize) -> usize {
+        let oldest = if self.len < self.capacity {
+            0
+        } else {
+            self.head
+        };
+        (oldest + age) % self.capacity
+    }
+
+    /// Fills `out` with `n` sequences of up to `steps` consecutive steps of one episode each
+    /// (Hausknecht and Stone's "bootstrapped random updates"): each starts at a held transition
+    /// drawn uniformly with replacement and runs until `steps` steps, the episode's end or the
+    /// newest transition. Nothing is sampled if the buffer is empty.
+    pub fn sample_sequences(
+        &self,
+        rng: &mut impl Rng,
+        n: usize,
+        steps: usize,
+        out: &mut SequenceBatch,
+    ) {
+        let (d, a) = (self.obs_dim, self.action_dim);
+        let n = if self.len == 0 { 0 } else { n };
+        out.steps = steps;
+        out.sequences = n;
+        let fill = |v: &mut Vec<Vec<f32>>, entries: usize, width: usize| {
+            v.resize(entries, Vec::new());
+            for e in v.iter_mut() {
+                e.clear();
+                e.resize(n * width, 0.0);
+            }
+        };
+        fill(&mut out.obs, steps + 1, d);
+        fill(&mut out.phases, steps + 1, 1);
+        fill(&mut out.actions, steps, a);
+        fill(&mut out.rewards, steps, 1);
+        fill(&mut out.done, steps, 1);
+        fill(&mut out.mask, steps, 1);
+        for s in 0..n {
+            let first = rng.random_range(0..self.len);
+            let episode = self.episodes[self.slot(first)];
+            for t in 0..steps {
+                let age = first + t;
+                if age >= self.len || self.episodes[self.slot(age)] != episode {
+                    break;
+                }
+                let i = self.slot(age);
+                out.obs[t][s * d..(s + 1) * d].copy_from_slice(&self.obs[i * d..(i + 1) * d]);
+                out.obs[t + 1][s * d..(s + 1) * d]
+                    .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
+                out.phases[t][s] = self.phases[i];
+                out.phases[t + 1][s] = self.next_phases[i];
+                out.actions[t][s * a..(s + 1) * a]
+                    .copy_from_slice(&self.actions[i * a..(i + 1) * a]);
+                out.rewards[t][s] = self.rewards[i];
+                out.done[t][s] = self.done[i];
+                out.mask[t][s] = 1.0;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -160,6 +256,7 @@ mod tests {
             next_obs: &[v + 1.0, v + 1.0],
             next_phase: v + 1.0,
             terminated: v as i32 % 2 == 0,
+            truncated: false,
         });
     }
 

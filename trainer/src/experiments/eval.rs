@@ -1,16 +1,19 @@
 //! Greedy evaluation through the runtime crate: the numbers reported are the ones a device
 //! running the exported bytes would produce.
 
-use phaserl_runtime::{Action, Policy, Workspace};
+use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::envs::{ActionSpace, Environment};
+use crate::replay_log::Recorder;
 use crate::{Error, Result};
 
 /// Activation buffers for evaluation: any network the trainer builds fits.
 const EVAL_CAPACITY: usize = 1024;
+/// Recurrent state for evaluation: any GRU the trainer builds fits.
+const EVAL_HIDDEN: usize = 256;
 
 /// A mean with the half-width of its 95% interval.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -67,6 +70,17 @@ pub fn evaluate<E: Environment>(
     episodes: usize,
     seed: u64,
 ) -> Result<EvalStats> {
+    evaluate_recorded(env, policy, episodes, seed, None)
+}
+
+/// [`evaluate`], recording every step of the policy into `log` when one is given.
+pub fn evaluate_recorded<E: Environment>(
+    env: &mut E,
+    policy: Option<&Policy<'_>>,
+    episodes: usize,
+    seed: u64,
+    mut log: Option<&mut Recorder>,
+) -> Result<EvalStats> {
     if episodes == 0 {
         return Err(Error::Usage("evaluate at least one episode".into()));
     }
@@ -85,6 +99,7 @@ pub fn evaluate<E: Environment>(
         }
     }
     let mut ws = Box::new(Workspace::<EVAL_CAPACITY>::new());
+    let mut state = RecurrentState::<EVAL_HIDDEN>::new();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     env.reset(Some(seed));
     let (mut steps, mut returns) = (Vec::with_capacity(episodes), Vec::with_capacity(episodes));
@@ -92,10 +107,20 @@ pub fn evaluate<E: Environment>(
         if e > 0 {
             env.reset(None);
         }
+        // A recurrent policy starts every episode from a zero state, as after a device's reset.
+        state.reset();
         let (mut n, mut ret) = (0u32, 0.0f64);
         loop {
-            let a = match policy {
-                Some(p) => match p.act(&mut ws, env.observation(), env.phase())?.action {
+            let (obs, phase) = (env.observation(), env.phase());
+            let decision = match policy {
+                Some(p) => Some(p.step(&mut *ws, &mut state, obs, phase)?),
+                None => None,
+            };
+            if let (Some(log), Some(d)) = (log.as_deref_mut(), &decision) {
+                log.push(n == 0, obs, phase, d)?;
+            }
+            let a = match decision {
+                Some(d) => match d.action {
                     Action::Discrete(a) => a,
                     Action::Continuous(_) => {
                         return Err(Error::Usage(

@@ -6,7 +6,8 @@ use std::path::Path;
 use phaserl_export::{Head, Provenance, Variant};
 use serde::{Deserialize, Serialize};
 
-use crate::algos::dqn::{DqnConfig, DqnTraining, EpisodeRecord};
+use crate::algos::dqn::{Dqn, DqnConfig, DqnTraining, EpisodeRecord, QAgent};
+use crate::algos::drqn::{Drqn, SequenceConfig};
 use crate::envs::{
     Environment, FlyingWithWind, FrameStack, FreewayOnRamp, FreewaySetting, GridConfig, WindConfig,
 };
@@ -85,10 +86,22 @@ pub struct RunSpec {
     pub variant: Variant,
     /// Seed of everything random in the run.
     pub seed: u64,
-    /// DQN's hyperparameters.
+    /// DQN's hyperparameters (DRQN's too).
     pub dqn: DqnConfig,
-    /// Stacked frames the network sees (3 for feed-forward networks).
+    /// `Some` for DRQN: a recurrent network trained on sequences cut this way.
+    pub recurrent: Option<SequenceConfig>,
+    /// Stacked frames the network sees (3 for feed-forward networks, 1 for recurrent ones).
     pub frames: usize,
+}
+
+impl RunSpec {
+    /// `dqn` or `drqn`.
+    pub fn algorithm(&self) -> &'static str {
+        match self.recurrent {
+            Some(_) => Drqn::ALGORITHM,
+            None => Dqn::ALGORITHM,
+        }
+    }
 }
 
 /// What a finished run produced.
@@ -119,13 +132,15 @@ pub const CHECKPOINT: &str = "checkpoint.bin";
 /// What a checkpoint holds: the run it belongs to, the training state, the environment's state
 /// and the episodes so far.
 #[derive(Serialize, Deserialize)]
-struct Checkpoint {
+#[serde(bound = "A: QAgent")]
+struct Checkpoint<A> {
     env: EnvSpec,
     variant: Variant,
     seed: u64,
     frames: usize,
     dqn: DqnConfig,
-    training: DqnTraining,
+    recurrent: Option<SequenceConfig>,
+    training: DqnTraining<A>,
     env_state: Vec<u8>,
     episodes: Vec<EpisodeRecord>,
 }
@@ -151,20 +166,39 @@ pub fn train(spec: &RunSpec, on_episode: impl FnMut(&EpisodeRecord)) -> Result<R
 pub fn train_checkpointed(
     spec: &RunSpec,
     ck: Option<Checkpointing<'_>>,
+    on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<RunOutput> {
+    match spec.recurrent {
+        None => train_agent(spec, ck, on_episode, |env| {
+            DqnTraining::new(env, spec.variant, spec.dqn.clone(), spec.seed)
+        }),
+        Some(sequence) => train_agent(spec, ck, on_episode, |env| {
+            DqnTraining::with_agent(env, spec.seed, |obs, actions, rng| {
+                Drqn::new(spec.variant, obs, actions, spec.dqn.clone(), sequence, rng)
+            })
+        }),
+    }
+}
+
+fn train_agent<A: QAgent>(
+    spec: &RunSpec,
+    ck: Option<Checkpointing<'_>>,
     mut on_episode: impl FnMut(&EpisodeRecord),
+    fresh: impl FnOnce(&mut (dyn Environment + Send)) -> Result<DqnTraining<A>>,
 ) -> Result<RunOutput> {
     let mut env = spec.env.build(None, spec.seed, spec.frames)?;
     let (mut training, mut episodes) = match ck {
         Some(c) if c.resume => {
             let path = c.dir.join(CHECKPOINT);
             let bytes = policy_file::read(&path)?;
-            let saved: Checkpoint = postcard::from_bytes(&bytes)
+            let saved: Checkpoint<A> = postcard::from_bytes(&bytes)
                 .map_err(|e| Error::Checkpoint(format!("{}: {e}", path.display())))?;
             if saved.env != spec.env
                 || saved.variant != spec.variant
                 || saved.seed != spec.seed
                 || saved.frames != spec.frames
                 || saved.dqn != spec.dqn
+                || saved.recurrent != spec.recurrent
             {
                 return Err(Error::Checkpoint(format!(
                     "{} belongs to another run (give the same flags as the run that wrote it)",
@@ -174,10 +208,7 @@ pub fn train_checkpointed(
             env.load_state(&saved.env_state)?;
             (saved.training, saved.episodes)
         }
-        _ => (
-            DqnTraining::new(&mut env, spec.variant, spec.dqn.clone(), spec.seed)?,
-            Vec::new(),
-        ),
+        _ => (fresh(&mut *env)?, Vec::new()),
     };
     let every = ck.map_or(u64::MAX, |c| c.every.max(1));
     while !training.finished() {
@@ -193,6 +224,7 @@ pub fn train_checkpointed(
                 seed: spec.seed,
                 frames: spec.frames,
                 dqn: spec.dqn.clone(),
+                recurrent: spec.recurrent,
                 training: training.clone(),
                 env_state: env.save_state()?,
                 episodes: episodes.clone(),
@@ -213,14 +245,14 @@ pub fn train_checkpointed(
         estimator: None,
         provenance: Provenance {
             environment: &name,
-            algorithm: "dqn",
+            algorithm: A::ALGORITHM,
             seed: spec.seed,
             training_steps: spec.dqn.steps,
             trainer_version: TRAINER_VERSION,
         },
     };
     Ok(RunOutput {
-        policy: policy_file::encode(training.agent().network(), &meta)?,
+        policy: training.agent().policy_bytes(&meta)?,
         episodes,
     })
 }

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use super::eval::{EvalStats, Interval, evaluate};
 use super::run::{self, EnvSpec, GRID_FRAME, RunSpec};
 use crate::algos::dqn::DqnConfig;
+use crate::algos::drqn::SequenceConfig;
 use crate::envs::{EVAL_START, FreewaySetting};
 use crate::policy_file;
 use crate::{Error, Result};
@@ -28,7 +29,53 @@ pub enum Table {
     Two,
 }
 
-/// The feed-forward variants every table compares, in column order.
+/// The two network families every table compares, each over [`VARIANTS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    /// DQN on the current and two previous frames.
+    FeedForward,
+    /// DRQN (a GRU first hidden layer) on the current frame only.
+    Recurrent,
+}
+
+impl Family {
+    /// Both, in the order the tables show them.
+    pub const ALL: [Family; 2] = [Family::FeedForward, Family::Recurrent];
+
+    /// `dqn` or `drqn`.
+    pub fn algorithm(self) -> &'static str {
+        match self {
+            Family::FeedForward => "dqn",
+            Family::Recurrent => "drqn",
+        }
+    }
+
+    /// The family of a run.
+    pub fn of(spec: &RunSpec) -> Family {
+        match spec.recurrent {
+            Some(_) => Family::Recurrent,
+            None => Family::FeedForward,
+        }
+    }
+
+    /// Column headings, in [`VARIANTS`] order.
+    fn columns(self) -> [&'static str; 4] {
+        match self {
+            Family::FeedForward => ["DQN-NP", "DQN-IP", "DQN-IP-sincos", "Phase-DQN"],
+            Family::Recurrent => ["DRQN-NP", "DRQN-IP", "DRQN-IP-sincos", "Phase-DRQN"],
+        }
+    }
+
+    /// A run's folder under its row, e.g. `phase` or `drqn-phase`.
+    fn folder(self, variant: Variant) -> String {
+        match self {
+            Family::FeedForward => variant.name().to_owned(),
+            Family::Recurrent => format!("drqn-{}", variant.name()),
+        }
+    }
+}
+
+/// The variants every table compares, in column order.
 pub const VARIANTS: [Variant; 4] = [
     Variant::NoPhase,
     Variant::InputPhase,
@@ -104,30 +151,39 @@ impl Table {
         }
     }
 
-    /// Every run of the sweep.
-    pub fn plan(self, size: SweepSize) -> Vec<PlannedRun> {
+    /// Every run of the sweep over `families`.
+    pub fn plan(self, size: SweepSize, families: &[Family]) -> Vec<PlannedRun> {
         let mut runs = Vec::new();
         for (row, env) in self.rows().into_iter().enumerate() {
-            for variant in VARIANTS {
-                for seed in 1..=size.seeds {
-                    let dqn = DqnConfig {
-                        steps: size.steps,
-                        ..DqnConfig::default()
-                    };
-                    let folder = PathBuf::from(format!("row{row}"))
-                        .join(variant.name())
-                        .join(format!("seed{seed}"));
-                    runs.push(PlannedRun {
-                        row,
-                        spec: RunSpec {
-                            env: env.clone(),
-                            variant,
-                            seed,
-                            dqn,
-                            frames: 3,
-                        },
-                        folder,
-                    });
+            for &family in families {
+                for variant in VARIANTS {
+                    for seed in 1..=size.seeds {
+                        let (base, recurrent, frames) = match family {
+                            Family::FeedForward => (DqnConfig::default(), None, 3),
+                            Family::Recurrent => {
+                                (DqnConfig::drqn(), Some(SequenceConfig::default()), 1)
+                            }
+                        };
+                        let dqn = DqnConfig {
+                            steps: size.steps,
+                            ..base
+                        };
+                        let folder = PathBuf::from(format!("row{row}"))
+                            .join(family.folder(variant))
+                            .join(format!("seed{seed}"));
+                        runs.push(PlannedRun {
+                            row,
+                            spec: RunSpec {
+                                env: env.clone(),
+                                variant,
+                                seed,
+                                dqn,
+                                recurrent,
+                                frames,
+                            },
+                            folder,
+                        });
+                    }
                 }
             }
         }
@@ -241,7 +297,8 @@ pub fn command_line(exe: &str, dir: &Path, planned: &PlannedRun, episodes: usize
     };
     let f = folder.display();
     format!(
-        "{exe} train {task} --algo dqn --variant {} --seed {} --steps {} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
+        "{exe} train {task} --algo {} --variant {} --seed {} --steps {} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
+        s.algorithm(),
         s.variant.name(),
         s.seed,
         s.dqn.steps,
@@ -302,9 +359,13 @@ pub struct Cell {
     pub ret: Interval,
 }
 
-/// The cell of `row` and `variant`.
-pub fn cell(finished: &[Finished], row: usize, variant: Variant) -> Option<Cell> {
-    let of = |f: &Finished| f.planned.row == row && f.planned.spec.variant == variant;
+/// The cell of `row`, `family` and `variant`.
+pub fn cell(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Option<Cell> {
+    let of = |f: &Finished| {
+        f.planned.row == row
+            && f.planned.spec.variant == variant
+            && Family::of(&f.planned.spec) == family
+    };
     let steps: Vec<f64> = finished
         .iter()
         .filter(|f| of(f))
@@ -319,6 +380,47 @@ pub fn cell(finished: &[Finished], row: usize, variant: Variant) -> Option<Cell>
         steps: Interval::of(&steps),
         ret: Interval::of(&ret),
     })
+}
+
+/// The paper's numbers (steps, return) for its recurrent columns, `None` where the paper
+/// reports nothing.
+fn paper_recurrent(table: Table, row: usize) -> [Option<(f64, f64)>; 4] {
+    match table {
+        Table::One => [
+            [
+                Some((33.0, -34.7)),
+                Some((19.0, -31.5)),
+                None,
+                Some((30.0, -9.9)),
+            ],
+            [
+                Some((20.0, -14.0)),
+                Some((22.0, -1.9)),
+                None,
+                Some((26.0, 0.0)),
+            ],
+            [
+                Some((21.0, 3.5)),
+                Some((35.0, -10.5)),
+                None,
+                Some((22.0, 4.0)),
+            ],
+            [
+                Some((51.0, -26.5)),
+                Some((37.0, -12.5)),
+                None,
+                Some((23.0, -9.3)),
+            ],
+        ][row],
+        Table::Two => [
+            [None, Some((19.0, 2.0)), None, Some((22.6, -1.6))],
+            [None, Some((36.8, -12.9)), None, Some((29.1, -8.1))],
+            [None, Some((40.3, -26.0)), None, Some((25.4, -4.6))],
+            [None, Some((30.7, -9.8)), None, Some((23.6, -2.6))],
+            [None, Some((31.7, -10.7)), None, Some((25.0, -5.2))],
+            [None, Some((34.7, -13.7)), None, Some((23.9, -2.9))],
+        ][row],
+    }
 }
 
 /// The paper's numbers (steps, return) for its feed-forward columns and its Random column,
@@ -416,13 +518,18 @@ fn fmt_paper(p: Option<(f64, f64)>) -> String {
     p.map_or("–".into(), |(s, r)| format!("{s}, {r}"))
 }
 
-/// Whether `phase`'s return interval lies wholly above both `np`'s and `ip`'s.
-pub fn phase_wins(finished: &[Finished], row: usize) -> Option<bool> {
-    let phase = cell(finished, row, Variant::Functioned { control_points: 4 })?;
+/// Whether `phase`'s return interval lies wholly above both `np`'s and `ip`'s in `family`.
+pub fn phase_wins(finished: &[Finished], row: usize, family: Family) -> Option<bool> {
+    let phase = cell(
+        finished,
+        row,
+        family,
+        Variant::Functioned { control_points: 4 },
+    )?;
     let low = phase.ret.mean - phase.ret.ci95;
     [Variant::NoPhase, Variant::InputPhase]
         .into_iter()
-        .map(|v| cell(finished, row, v).map(|c| low > c.ret.mean + c.ret.ci95))
+        .map(|v| cell(finished, row, family, v).map(|c| low > c.ret.mean + c.ret.ci95))
         .try_fold(true, |acc, w| w.map(|w| acc && w))
 }
 
@@ -440,7 +547,7 @@ fn row_label(env: &EnvSpec) -> String {
     }
 }
 
-/// The markdown table.
+/// The markdown tables: one per family that has finished runs, then the paper's numbers.
 pub fn markdown(
     table: Table,
     finished: &[Finished],
@@ -449,61 +556,76 @@ pub fn markdown(
 ) -> Result<String> {
     let mut s = String::new();
     let (title, row_name) = match table {
-        Table::One => ("Table 1: Freeway On-Ramp, feed-forward DQN", "setting"),
-        Table::Two => (
-            "Table 2: Flying with Wind (8 directions), feed-forward DQN",
-            "p_wind",
-        ),
+        Table::One => ("Table 1: Freeway On-Ramp", "setting"),
+        Table::Two => ("Table 2: Flying with Wind (8 directions)", "p_wind"),
     };
     let _ = writeln!(s, "# {title}\n\n{header}\n");
     let _ = writeln!(
         s,
-        "Each cell: mean steps, mean return of {} greedy episodes from (5, 0), evaluated through the runtime on the exported policy, averaged over {} seeds, each ± its 95% interval across seeds (Student's t). Training: {} environment steps per run, DQN defaults of `DqnConfig` (identical for every variant). Random: a uniformly random policy, {} episodes, ± the 95% interval across episodes.\n",
+        "Each cell: mean steps, mean return of {} greedy episodes from (5, 0), evaluated through the runtime on the exported policy, averaged over {} seeds, each ± its 95% interval across seeds (Student's t). Training: {} environment steps per run; DQN with the defaults of `DqnConfig::default()` on the current and two previous frames, DRQN with `DqnConfig::drqn()` and `SequenceConfig::default()` on the current frame only (identical for every variant within a family). Random: a uniformly random policy, {} episodes, ± the 95% interval across episodes.\n",
         size.episodes, size.seeds, size.steps, size.episodes
     );
-    let _ = writeln!(
-        s,
-        "| {row_name} | DQN-NP | DQN-IP | DQN-IP-sincos | Phase-DQN | Random | phase beats np and ip |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for (row, env) in table.rows().iter().enumerate() {
-        let label = row_label(env);
-        let r = random_row(env, size.episodes)?;
-        let cells: Vec<String> = VARIANTS
-            .iter()
-            .map(|&v| fmt_cell(cell(finished, row, v)))
-            .collect();
-        let win = match phase_wins(finished, row) {
-            Some(true) => "yes",
-            Some(false) => "no",
-            None => "–",
+    let random: Vec<EvalStats> = table
+        .rows()
+        .iter()
+        .map(|env| random_row(env, size.episodes))
+        .collect::<Result<_>>()?;
+    let present: Vec<Family> = Family::ALL
+        .into_iter()
+        .filter(|&f| finished.iter().any(|r| Family::of(&r.planned.spec) == f))
+        .collect();
+    for family in present {
+        let heading = match family {
+            Family::FeedForward => "Feed-forward networks",
+            Family::Recurrent => "Recurrent networks",
         };
+        let _ = writeln!(s, "## {heading}\n");
         let _ = writeln!(
             s,
-            "| {label} | {} | {:.1}, {:.1} ± {:.1} | {win} |",
-            cells.join(" | "),
-            r.steps.mean,
-            r.ret.mean,
-            r.ret.ci95
+            "| {row_name} | {} | Random | phase beats np and ip |",
+            family.columns().join(" | ")
         );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for (row, env) in table.rows().iter().enumerate() {
+            let r = &random[row];
+            let cells: Vec<String> = VARIANTS
+                .iter()
+                .map(|&v| fmt_cell(cell(finished, row, family, v)))
+                .collect();
+            let win = match phase_wins(finished, row, family) {
+                Some(true) => "yes",
+                Some(false) => "no",
+                None => "–",
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.1}, {:.1} ± {:.1} | {win} |",
+                row_label(env),
+                cells.join(" | "),
+                r.steps.mean,
+                r.ret.mean,
+                r.ret.ci95
+            );
+        }
+        let _ = writeln!(s);
     }
-    let _ = writeln!(s, "\n## The paper's numbers (steps, return)\n");
+    let _ = writeln!(s, "## The paper's numbers (steps, return)\n");
+    let recurrent = Family::Recurrent.columns();
+    let feed_forward = Family::FeedForward.columns();
     let _ = writeln!(
         s,
-        "| {row_name} | DQN-NP | DQN-IP | DQN-IP-sincos | Phase-DQN | Random |"
+        "| {row_name} | {} | {} | Random |",
+        recurrent.join(" | "),
+        feed_forward.join(" | ")
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for (row, env) in table.rows().iter().enumerate() {
-        let label = row_label(env);
-        let p = paper(table, row);
-        let _ = writeln!(
-            s,
-            "| {label} | {} |",
-            p.iter()
-                .map(|c| fmt_paper(*c))
-                .collect::<Vec<_>>()
-                .join(" | ")
-        );
+        let cells: Vec<String> = paper_recurrent(table, row)
+            .iter()
+            .chain(paper(table, row).iter())
+            .map(|c| fmt_paper(*c))
+            .collect();
+        let _ = writeln!(s, "| {} | {} |", row_label(env), cells.join(" | "));
     }
     Ok(s)
 }

@@ -87,12 +87,28 @@ impl GruShape {
         cache: &mut GruCache<T>,
         par: Par,
     ) {
+        self.forward_from(params, None, xs, mixes, batch, cache, par);
+    }
+
+    /// [`forward`](Self::forward) from the hidden state `start` (`batch x hidden`; zero when
+    /// `None`), as an agent acting one step at a time needs.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_from<T: Scalar>(
+        &self,
+        params: &[T],
+        start: Option<&[T]>,
+        xs: &[Vec<T>],
+        mixes: &[PhaseMix],
+        batch: usize,
+        cache: &mut GruCache<T>,
+        par: Par,
+    ) {
         let (h_w, i_w) = (self.hidden, self.inputs);
         let gate = self.gate();
         let [pz, pr, ph] = self.gates(params);
         let steps = xs.len();
         cache.batch = batch;
-        cache.h = vec![vec![T::from_f32(0.0); batch * h_w]];
+        cache.h = vec![start.map_or_else(|| vec![T::from_f32(0.0); batch * h_w], <[T]>::to_vec)];
         for v in [
             &mut cache.hx,
             &mut cache.z,

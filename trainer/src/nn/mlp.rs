@@ -66,6 +66,7 @@ impl<T: Scalar> Mlp<T> {
                 "an architecture needs at least two non-zero widths and one activation per layer (got {widths:?})"
             )));
         }
+        refuse_tables(variant)?;
         let control_points = variant.control_points();
         let mut layers = Vec::new();
         let mut inputs = widths[0] + variant.extra_inputs();
@@ -277,4 +278,14 @@ pub(crate) fn stage_inputs<T: Scalar>(
         x.extend(extra[..n].iter().map(|&v| T::from_f32(v)));
     }
     Ok(())
+}
+
+/// Phase tables are made from a trained `phase` network by `phaserl export`, never trained.
+pub(crate) fn refuse_tables(variant: Variant) -> Result<(), crate::Error> {
+    match variant {
+        Variant::Table { .. } => Err(crate::Error::Usage(
+            "phase tables are made from a trained `phase` policy by `phaserl export --table`, not trained".into(),
+        )),
+        _ => Ok(()),
+    }
 }

@@ -41,6 +41,7 @@ impl<T: Scalar> RecurrentNet<T> {
                     .into(),
             ));
         }
+        super::mlp::refuse_tables(variant)?;
         let control_points = variant.control_points();
         let gru = GruShape {
             inputs: observation_dim + variant.extra_inputs(),
@@ -132,6 +133,20 @@ impl<T: Scalar> RecurrentNet<T> {
         cache: &mut RecurrentCache<T>,
         par: Par,
     ) -> Result<(), crate::Error> {
+        self.forward_from(None, obs, phases, batch, cache, par)
+    }
+
+    /// [`forward_cached`](Self::forward_cached) from the GRU state `start` (`batch x hidden`)
+    /// instead of zero; the state after the last step is `cache.last_hidden()`.
+    pub fn forward_from(
+        &self,
+        start: Option<&[T]>,
+        obs: &[Vec<f32>],
+        phases: &[Vec<f32>],
+        batch: usize,
+        cache: &mut RecurrentCache<T>,
+        par: Par,
+    ) -> Result<(), crate::Error> {
         let cps = self.variant.control_points();
         let mut xs = Vec::with_capacity(obs.len());
         cache.mixes.clear();
@@ -150,8 +165,9 @@ impl<T: Scalar> RecurrentNet<T> {
             cache.mixes.push(PhaseMix::new(cps, p)?);
         }
         let g = self.gru.param_len();
-        self.gru.forward(
+        self.gru.forward_from(
             &self.params[..g],
+            start,
             &xs,
             &cache.mixes,
             batch,
@@ -249,5 +265,10 @@ impl<T> RecurrentCache<T> {
     /// The outputs of every step of the last forward pass.
     pub fn outputs(&self) -> &[Vec<T>] {
         &self.outputs
+    }
+
+    /// The GRU's hidden state after the last step of the last forward pass.
+    pub fn last_hidden(&self) -> &[T] {
+        self.acts.last().map_or(&[], |a| &a[0])
     }
 }

@@ -1,0 +1,105 @@
+/*
+ * What a firmware engineer writes first: load a policy from a byte buffer into static
+ * memory, act on a few steps, and replay a recorded episode log. Built and run by
+ * tests/c_api.rs:
+ *
+ *   cc -std=c99 -Wall -Wextra -Werror -I capi/include examples/c/main.c \
+ *      target/capi/release/libphaserl_capi.a -o c_example
+ *   ./c_example POLICY.phrl [LOG]
+ *
+ * Prints one line per step: the action, then every output as its f32 bit pattern in hex,
+ * so the Rust side can compare bit for bit. (Reading the file uses stdio only because this
+ * example runs on a workstation; on a device the bytes sit in flash.)
+ */
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "phaserl.h"
+
+#define MAX_FILE (1 << 20)
+#define STEPS 40
+
+static uint8_t policy_bytes[MAX_FILE];
+static uint8_t log_bytes[MAX_FILE];
+/* The runtime's RAM: the handle, two activation buffers and the recurrent state. */
+static uint8_t memory[1 << 16];
+
+static size_t read_file(const char *path, uint8_t *buf) {
+    FILE *f = fopen(path, "rb");
+    if (!f) return 0;
+    size_t n = fread(buf, 1, MAX_FILE, f);
+    fclose(f);
+    return n;
+}
+
+static int fail(const char *what, phaserl_status s) {
+    fprintf(stderr, "%s: %s\n", what, phaserl_status_name(s));
+    return 1;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s POLICY.phrl [LOG]\n", argv[0]);
+        return 2;
+    }
+    size_t len = read_file(argv[1], policy_bytes);
+    phaserl_status s;
+    size_t need = phaserl_memory_size(policy_bytes, len, &s);
+    if (s != PHASERL_OK) return fail("memory_size", s);
+    if (need > sizeof memory) return fail("memory", PHASERL_MEMORY_TOO_SMALL);
+    phaserl_policy *p = NULL;
+    s = phaserl_load(policy_bytes, len, memory, sizeof memory, &p);
+    if (s != PHASERL_OK) return fail("load", s);
+    printf("memory %zu\n", need);
+
+    size_t n_obs = phaserl_observation_dim(p), n_out = phaserl_output_dim(p);
+    float obs[64], out[64], action[64];
+    if (n_obs > 64 || n_out > 64) return fail("dims", PHASERL_BUFFER_TOO_SMALL);
+    for (int t = 0; t < STEPS; t++) {
+        /* Inputs exact in binary floating point, so C and Rust compute the same ones. */
+        for (size_t i = 0; i < n_obs; i++) obs[i] = (float)((t * 7 + (int)i * 3) % 11) / 4.0f - 1.0f;
+        float phase = (float)t * 0.375f - 3.0f;
+        uint32_t index = 0;
+        s = phaserl_act(p, obs, n_obs, phase, out, n_out, &index, action, n_out);
+        if (s != PHASERL_OK) return fail("act", s);
+        if (phaserl_is_discrete(p)) {
+            printf("%u", index);
+        } else {
+            for (size_t i = 0; i < n_out; i++) {
+                uint32_t bits;
+                memcpy(&bits, &action[i], 4);
+                printf("%s%08x", i ? "," : "", bits);
+            }
+        }
+        for (size_t i = 0; i < n_out; i++) {
+            uint32_t bits;
+            memcpy(&bits, &out[i], 4);
+            printf(" %08x", bits);
+        }
+        printf("\n");
+    }
+    if (phaserl_reset(p) != PHASERL_OK) return fail("reset", PHASERL_OTHER);
+    /* Bad input gives a status, never a crash. */
+    obs[0] = 0.0f / 0.0f;
+    s = phaserl_act(p, obs, n_obs, 0.0f, out, n_out, NULL, action, n_out);
+    printf("nan observation: %s\n", phaserl_status_name(s));
+    s = phaserl_act(p, obs, n_obs - 1, 0.0f, out, n_out, NULL, action, n_out);
+    printf("short observation: %s\n", phaserl_status_name(s));
+    policy_bytes[len / 2] ^= 1;
+    s = phaserl_load(policy_bytes, len, memory, sizeof memory, &p);
+    printf("corrupted policy: %s\n", phaserl_status_name(s));
+    policy_bytes[len / 2] ^= 1;
+
+    if (argc > 2) {
+        s = phaserl_load(policy_bytes, len, memory, sizeof memory, &p);
+        if (s != PHASERL_OK) return fail("reload", s);
+        size_t log_len = read_file(argv[2], log_bytes), matched = 0, at = 0;
+        s = phaserl_replay(p, log_bytes, log_len, &matched, &at);
+        printf("replay: %s, %zu steps matched\n", phaserl_status_name(s), matched);
+        log_bytes[log_len - 3] ^= 0x10;
+        s = phaserl_replay(p, log_bytes, log_len, &matched, &at);
+        printf("replay of a flipped log: %s at step %zu\n", phaserl_status_name(s), at);
+    }
+    return 0;
+}

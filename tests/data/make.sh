@@ -1,0 +1,28 @@
+#!/bin/sh
+# Regenerates the policies and episode logs in this folder, which `tests/replay.rs` and the
+# three-build step of `.ci/run` replay bit for bit. Run from anywhere: sh tests/data/make.sh
+set -eu
+cd "$(dirname "$0")/../.."
+cargo build --release --quiet --bin phaserl
+B=target/release/phaserl
+D=tests/data
+T=$(mktemp -d)
+
+# A phase-functioned feed-forward Q policy (Phase-DQN, 3 stacked frames) on Freeway On-Ramp.
+$B train --env freeway --setting 8:8,pi:0 --algo dqn --variant phase --steps 20000 --seed 1 --quiet --out "$T/q"
+cp "$T/q/policy.phrl" $D/q_phase.phrl
+$B eval $D/q_phase.phrl --env freeway --setting 8:8,pi:0 --start 5,0 --episodes 5 --record $D/q_phase.log
+
+# A recurrent Q policy (Phase-DRQN, the current frame only) on Flying with Wind.
+$B train --env wind --p-wind 0.6 --algo drqn --variant phase --steps 20000 --seed 1 --quiet --out "$T/r"
+cp "$T/r/policy.phrl" $D/drqn_phase.phrl
+$B eval $D/drqn_phase.phrl --env wind --p-wind 0.6 --start 5,0 --episodes 5 --record $D/drqn_phase.log
+
+# A Hopper-shaped phase actor (random weights) on 100 steps of synthetic observations.
+$B init --arch 11,64,64,3 --variant phase --head actor --seed 3 --out $D/actor_phase.phrl
+OBS=$(awk 'BEGIN { for (t = 0; t < 100; t++) { printf "%s", (t ? ";" : ""); for (i = 0; i < 11; i++) printf "%s%.6f", (i ? "," : ""), sin(0.37 * t + i) } }')
+PHASE=$(awk 'BEGIN { for (t = 0; t < 100; t++) printf "%s%.4f", (t ? ";" : ""), 0.21 * t - 3 }')
+$B act $D/actor_phase.phrl --obs "$OBS" --phase "$PHASE" --record $D/actor_phase.log > /dev/null
+
+rm -r "$T"
+ls -l $D

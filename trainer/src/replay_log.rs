@@ -1,0 +1,80 @@
+//! Recording what the runtime did, step by step, into an episode log (the format lives in
+//! `phaserl_export::log`; the bit-exact check in `phaserl_runtime::replay`).
+
+use phaserl_export::log::f32_bytes;
+use phaserl_export::{ActionKind, LogHeader, LogStep, LogWriter, LoggedAction};
+use phaserl_runtime::{Action, Decision, Policy};
+
+use crate::{Error, Result};
+
+/// A log being recorded for one policy.
+#[derive(Debug, Clone)]
+pub struct Recorder {
+    writer: LogWriter,
+    steps: usize,
+}
+
+impl Recorder {
+    /// A log of `policy` acting on `environment` (seeded with `seed`).
+    pub fn new(policy: &Policy<'_>, environment: &str, seed: u64) -> Result<Self> {
+        let net = policy.network();
+        let header = net.file().header();
+        let dim = |v: usize| u32::try_from(v).map_err(|_| Error::Usage("width too large".into()));
+        let action = match header.head {
+            phaserl_export::Head::QValues => ActionKind::Discrete,
+            phaserl_export::Head::Actor => ActionKind::Continuous {
+                dim: dim(net.output_dim())?,
+            },
+        };
+        let writer = LogWriter::new(&LogHeader {
+            policy_crc: net.file().checksum(),
+            environment,
+            seed,
+            observation_dim: dim(net.observation_dim())?,
+            output_dim: dim(net.output_dim())?,
+            action,
+        })?;
+        Ok(Recorder { writer, steps: 0 })
+    }
+
+    /// Records one step: the inputs the policy got and its decision. `reset` marks an
+    /// episode's first step (the recurrent state was zeroed before it).
+    pub fn push(
+        &mut self,
+        reset: bool,
+        obs: &[f32],
+        phase: f32,
+        decision: &Decision<'_>,
+    ) -> Result<()> {
+        let (obs, outputs) = (f32_bytes(obs), f32_bytes(decision.outputs));
+        let continuous;
+        let action = match decision.action {
+            Action::Discrete(a) => LoggedAction::Discrete(
+                u32::try_from(a).map_err(|_| Error::Usage("action index too large".into()))?,
+            ),
+            Action::Continuous(values) => {
+                continuous = f32_bytes(values);
+                LoggedAction::Continuous(&continuous)
+            }
+        };
+        self.writer.push(&LogStep {
+            reset,
+            phase: phase.to_bits(),
+            obs: &obs,
+            outputs: &outputs,
+            action,
+        })?;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Steps recorded.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The log's bytes.
+    pub fn into_bytes(self) -> Vec<u8> {
+        self.writer.into_bytes()
+    }
+}
