@@ -25,7 +25,20 @@ fn seeds() -> &'static Vec<Vec<u8>> {
             .1,
             random_policy(Variant::InputSinCos, &[4, 7, 2], Head::Actor, true, 2).1,
             random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 3).1,
-            recurrent_policy(),
+                        recurrent_policy(),
+            phaserl_trainer::phase_table::tabulate(
+                &random_policy(
+                    Variant::Functioned { control_points: 4 },
+                    &[5, 6, 2],
+                    Head::Actor,
+                    false,
+                    4,
+                )
+                .1,
+                12,
+                phaserl::export::Interpolation::Linear,
+            )
+            .unwrap(),
         ]
     })
 }
@@ -106,7 +119,7 @@ fn mutations() -> impl Strategy<Value = (usize, Vec<Mutation>, bool)> {
         )
             .prop_map(|(at, junk)| Mutation::Splice { at, junk }),
     ];
-    (0usize..4, proptest::collection::vec(m, 1..4), any::<bool>())
+    (0usize..seeds().len(), proptest::collection::vec(m, 1..4), any::<bool>())
 }
 
 fn apply(mut b: Vec<u8>, ms: &[Mutation]) -> Vec<u8> {
@@ -223,7 +236,7 @@ fn wild_observations_and_phases_never_panic() {
     runner
         .run(
             &(
-                0usize..4,
+                0usize..seeds().len(),
                 proptest::collection::vec(wild_f32(), 0..9),
                 wild_f32(),
             ),

@@ -133,3 +133,22 @@ fn a_recurrent_episode_allocates_nothing() {
     assert!(checksum.is_finite());
     assert_eq!(allocations, 0, "a recurrent episode allocated");
 }
+
+#[test]
+fn replaying_a_log_allocates_nothing() {
+    // The committed logs, as a device would replay them from flash.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for name in ["q_phase", "drqn_phase", "actor_phase"] {
+        let policy = std::fs::read(dir.join(format!("{name}.phrl"))).unwrap();
+        let log = std::fs::read(dir.join(format!("{name}.log"))).unwrap();
+        let mut ws = Box::new(Workspace::<128>::new());
+        let mut state = [0.0f32; 32];
+        let (r, n) = count(|| {
+            let p = Policy::load(&policy, &*ws).unwrap();
+            let l = phaserl::export::Log::parse(&log).unwrap();
+            phaserl::runtime::replay(&p, &l, &mut *ws, &mut state).unwrap()
+        });
+        assert!(r.is_exact() && r.matched > 0, "{name}");
+        assert_eq!(n, 0, "{name}: {n} allocations");
+    }
+}

@@ -71,9 +71,9 @@ impl PhaseFunction {
         if !phase.is_finite() {
             return Err(Error::NonFinitePhase);
         }
-        let k = f32::from(self.control_points);
+                let k = f32::from(self.control_points);
         // Dividing by the cycle first makes every multiple of 2pi land exactly on a knot.
-        let t = (phase / CYCLE) * k;
+        let t = cycle_position(phase, k);
         let knot = libm::floorf(t);
         let mut w = t - knot;
         let mut m = libm::fmodf(knot, k);
@@ -93,6 +93,19 @@ impl PhaseFunction {
             weights: catmull_rom(w),
             used: 4,
         })
+    }
+}
+
+/// `(phase / 2pi) * sets`: where `phase` falls among `sets` knots, counted over many cycles.
+/// Near `f32::MAX` the product overflows; there (where f32 cannot resolve a cycle anyway) the
+/// fractional part of the cycle count is used instead, so the result is always finite.
+fn cycle_position(phase: f32, sets: f32) -> f32 {
+    let cycles = phase / CYCLE;
+    let t = cycles * sets;
+    if t.is_finite() {
+        t
+    } else {
+        (cycles - libm::floorf(cycles)) * sets
     }
 }
 
@@ -125,8 +138,8 @@ impl PhaseTable {
         if !phase.is_finite() {
             return Err(Error::NonFinitePhase);
         }
-        let n = f32::from(self.samples);
-        let t = (phase / CYCLE) * n;
+                let n = f32::from(self.samples);
+        let t = cycle_position(phase, n);
         let (knot, w) = match self.interpolation {
             Interpolation::Nearest => (libm::floorf(t + 0.5), 0.0),
             Interpolation::Linear => {
@@ -297,5 +310,41 @@ mod tests {
         }
         assert_eq!(phase_inputs(Variant::InputPhase, CYCLE + 0.5).unwrap().1, 1);
         assert!((phase_inputs(Variant::InputPhase, CYCLE / 2.0).unwrap().0[0] - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_largest_phases_still_mix_finitely() {
+        // (phase / 2pi) * k overflows f32 near f32::MAX for k > 6; the mix must stay finite.
+        let mixers = [
+            PhaseMixer::Spline(PhaseFunction::new(64).unwrap()),
+            PhaseMixer::Table(PhaseTable::new(1024, Interpolation::Linear).unwrap()),
+            PhaseMixer::Table(PhaseTable::new(12, Interpolation::Nearest).unwrap()),
+        ];
+        for m in mixers {
+            for p in [f32::MAX, -f32::MAX, 3.0e38, -1.0e38, 1.0e30] {
+                let c = m.eval(p).unwrap();
+                let sum: f32 = c.weights.iter().sum();
+                assert!(c.weights.iter().all(|w| w.is_finite()), "{m:?} at {p}");
+                assert!((sum - 1.0).abs() < 1e-5, "{m:?} at {p}: {sum}");
+            }
+        }
+    }
+
+    #[test]
+    fn tables_pick_their_samples() {
+        let n = PhaseTable::new(8, Interpolation::Nearest).unwrap();
+        let l = PhaseTable::new(8, Interpolation::Linear).unwrap();
+        let step = CYCLE / 8.0;
+        assert_eq!(n.eval(3.0 * step + 0.4 * step).unwrap().indices[0], 3);
+        assert_eq!(n.eval(3.0 * step + 0.6 * step).unwrap().indices[0], 4);
+        assert_eq!(n.eval(-0.4 * step).unwrap().indices[0], 0);
+        assert_eq!(n.eval(7.6 * step).unwrap().indices[0], 0, "wraps to the first sample");
+        let c = l.eval(5.25 * step).unwrap();
+        assert_eq!((c.indices[0], c.indices[1], c.used), (5, 6, 2));
+        assert!((c.weights[1] - 0.25).abs() < 1e-5);
+        let c = l.eval(7.5 * step).unwrap();
+        assert_eq!((c.indices[0], c.indices[1]), (7, 0), "the last interval wraps");
+        assert!(PhaseTable::new(1, Interpolation::Linear).is_err());
+        assert!(PhaseTable::new(1025, Interpolation::Linear).is_err());
     }
 }
