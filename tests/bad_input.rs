@@ -25,7 +25,7 @@ fn seeds() -> &'static Vec<Vec<u8>> {
             .1,
             random_policy(Variant::InputSinCos, &[4, 7, 2], Head::Actor, true, 2).1,
             random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 3).1,
-                        recurrent_policy(),
+            recurrent_policy(),
             phaserl_trainer::phase_table::tabulate(
                 &random_policy(
                     Variant::Functioned { control_points: 4 },
@@ -119,7 +119,11 @@ fn mutations() -> impl Strategy<Value = (usize, Vec<Mutation>, bool)> {
         )
             .prop_map(|(at, junk)| Mutation::Splice { at, junk }),
     ];
-    (0usize..seeds().len(), proptest::collection::vec(m, 1..4), any::<bool>())
+    (
+        0usize..seeds().len(),
+        proptest::collection::vec(m, 1..4),
+        any::<bool>(),
+    )
 }
 
 fn apply(mut b: Vec<u8>, ms: &[Mutation]) -> Vec<u8> {

@@ -1,7 +1,8 @@
 //! The C interface: `capi` builds into a `no_std` static library, `examples/c/main.c` compiles
 //! against `capi/include/phaserl.h` with the system's `cc`, links it, and prints the same
 //! actions and output bits as the Rust runtime for a Q policy, a recurrent Q policy and an
-//! actor; bad input gives named statuses, and committed logs replay from C.
+//! actor that computes its phase with its estimator; bad input gives named statuses, and
+//! committed logs replay from C.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -55,12 +56,16 @@ fn rust_lines(bytes: &[u8]) -> Vec<String> {
     let mut ws = Box::new(Workspace::<512>::new());
     let mut state = RecurrentState::<64>::new();
     let n_obs = policy.network().observation_dim();
+    let mut estimator = policy.estimator().unwrap();
     (0..40)
         .map(|t: i32| {
             let obs: Vec<f32> = (0..n_obs as i32)
                 .map(|i| ((t * 7 + i * 3) % 11) as f32 / 4.0 - 1.0)
                 .collect();
-            let phase = t as f32 * 0.375 - 3.0;
+            let phase = match &mut estimator {
+                Some(e) => e.phase(&obs).unwrap(),
+                None => t as f32 * 0.375 - 3.0,
+            };
             let d = policy.step(&mut *ws, &mut state, &obs, phase).unwrap();
             let mut line = match d.action {
                 Action::Discrete(i) => i.to_string(),

@@ -66,29 +66,98 @@ fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
     let r = common::recurrent_policy_bytes(&net);
     let r_log = record_episodes(&wind, &r, 1, 2);
 
-    let (_, actor) = common::random_policy(
+    let actor = estimator_actor();
+    let log = record_hops(&actor, None);
+    vec![
+        ("pf-mlp q", q, q_log),
+        ("recurrent q", r, r_log),
+        ("actor with estimator", actor, log),
+    ]
+}
+
+/// A Hopper-shaped phase actor whose phase comes from its estimator (height in entry 0,
+/// vertical velocity in entry 5).
+fn estimator_actor() -> Vec<u8> {
+    use phaserl_trainer::policy_file::{PolicyMeta, encode};
+    let (mlp, _) = common::random_policy(
         Variant::Functioned { control_points: 4 },
         &[11, 64, 64, 3],
         Head::Actor,
         true,
         5,
     );
-    let p = Policy::from_bytes(&actor).unwrap();
-    let mut recorder = Recorder::new(&p, "sequence", 0).unwrap();
+    let (low, high) = ([-1.0f32, -0.5, -2.0], [1.0f32, 0.5, 2.0]);
+    encode(
+        &mlp,
+        &PolicyMeta {
+            head: Head::Actor,
+            action_bounds: Some((&low, &high)),
+            estimator: Some(phaserl_export::EstimatorSpec {
+                height_index: 0,
+                velocity_index: 5,
+                phases: 8,
+                low: 0.9,
+                high: 1.5,
+            }),
+            provenance: phaserl_export::Provenance {
+                environment: "hops",
+                algorithm: "init",
+                seed: 5,
+                training_steps: 0,
+                trainer_version: "test",
+            },
+        },
+    )
+    .unwrap()
+}
+
+/// Three "episodes" of 100 steps of a synthetic hop (height and its velocity, other entries
+/// noise), acting as a device does: the estimator gives the phase. `skew` adds 0.1 to the
+/// logged phase at one step, as a device with a broken estimator would.
+fn record_hops(actor: &[u8], skew: Option<usize>) -> Vec<u8> {
+    let p = Policy::from_bytes(actor).unwrap();
+    let mut est = p.estimator().unwrap().expect("the actor has an estimator");
+    let mut recorder = Recorder::new(&p, "hops", 0).unwrap();
     let mut ws = Box::new(Workspace::<512>::new());
     let mut state = RecurrentState::<1>::new();
     let mut rng = common::rng(6);
     for t in 0..300 {
-        let obs: Vec<f32> = (0..11).map(|_| rng.random_range(-3.0f32..3.0)).collect();
-        let phase = rng.random_range(-20.0f32..20.0);
+        if t % 100 == 0 {
+            est.reset();
+        }
+        let mut obs: Vec<f32> = (0..11).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        let s = t as f32 * 0.35;
+        obs[0] = 1.2 + 0.4 * s.sin();
+        obs[5] = if t % 17 == 0 { 0.0 } else { s.cos() };
+        let mut phase = est.phase(&obs).unwrap();
+        if skew == Some(t) {
+            phase += 0.1;
+        }
         let d = p.step(&mut *ws, &mut state, &obs, phase).unwrap();
         recorder.push(t % 100 == 0, &obs, phase, &d).unwrap();
     }
-    vec![
-        ("pf-mlp q", q, q_log),
-        ("recurrent q", r, r_log),
-        ("phase actor", actor, recorder.into_bytes()),
-    ]
+    recorder.into_bytes()
+}
+
+#[test]
+fn a_log_whose_phase_the_estimator_does_not_give_is_a_mismatch() {
+    let actor = estimator_actor();
+    let r = replay_bytes(&actor, &record_hops(&actor, Some(157))).unwrap();
+    let m = r.mismatch.unwrap();
+    assert_eq!((m.step, r.matched), (157, 157));
+    assert!(
+        matches!(m.difference, Difference::Phase { .. }),
+        "{:?}",
+        m.difference
+    );
+    // The estimated phases really move around the cycle.
+    let log = record_hops(&actor, None);
+    let phases: std::collections::BTreeSet<u32> = Log::parse(&log)
+        .unwrap()
+        .steps()
+        .map(|s| s.unwrap().phase)
+        .collect();
+    assert!(phases.len() >= 8, "only {} distinct phases", phases.len());
 }
 
 fn step_count(log: &[u8]) -> usize {

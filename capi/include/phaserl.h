@@ -35,6 +35,7 @@ typedef enum phaserl_status {
     PHASERL_LOG_INVALID = 13,        /* not an episode log, or its widths differ */
     PHASERL_LOG_OTHER_POLICY = 14,   /* the log was recorded with another policy file */
     PHASERL_REPLAY_MISMATCH = 15,    /* a step's outputs or action differ from the log */
+    PHASERL_NO_ESTIMATOR = 16,       /* the policy carries no phase estimator */
     PHASERL_OTHER = 99
 } phaserl_status;
 
@@ -63,7 +64,13 @@ phaserl_status phaserl_act(phaserl_policy *p, const float *obs, size_t obs_len, 
                            float *outputs, size_t outputs_len, uint32_t *action_index,
                            float *action, size_t action_len);
 
-/* Zeroes the recurrent state (an episode's start). */
+/* For a policy that computes its phase itself (a self-generated phase, as on Hopper): the
+ * estimator's phase for this observation into *phase, remembered for the next call. Call it
+ * once per step, before phaserl_act with that phase. PHASERL_NO_ESTIMATOR otherwise. */
+phaserl_status phaserl_estimate_phase(phaserl_policy *p, const float *obs, size_t obs_len,
+                                      float *phase);
+
+/* Zeroes the recurrent state and the estimator's memory (an episode's start). */
 phaserl_status phaserl_reset(phaserl_policy *p);
 
 /* Replays an episode log (from `phaserl eval --record`) bit for bit. PHASERL_OK means every

@@ -14,7 +14,7 @@ use core::ffi::{c_char, c_int};
 use core::mem::{align_of, size_of};
 
 use phaserl_export::Log;
-use phaserl_runtime::{Action, Error, Observation, Policy, SliceWorkspace, replay};
+use phaserl_runtime::{Action, Error, Observation, PhaseEstimator, Policy, SliceWorkspace, replay};
 
 /// Status codes; the values are the header's.
 #[repr(C)]
@@ -36,6 +36,7 @@ pub enum phaserl_status {
     PHASERL_LOG_INVALID = 13,
     PHASERL_LOG_OTHER_POLICY = 14,
     PHASERL_REPLAY_MISMATCH = 15,
+    PHASERL_NO_ESTIMATOR = 16,
     PHASERL_OTHER = 99,
 }
 
@@ -49,6 +50,8 @@ pub struct phaserl_policy {
 /// What lives at the start of the caller's memory; the f32 buffers follow it.
 struct Handle {
     policy: Policy<'static>,
+    /// The policy's phase estimator, if it carries one.
+    estimator: Option<PhaseEstimator>,
     /// Values per activation buffer.
     width: usize,
     /// Recurrent state values.
@@ -77,6 +80,7 @@ fn status_of(e: Error) -> phaserl_status {
         Error::NonFiniteOutput => PHASERL_NON_FINITE_OUTPUT,
         Error::Capacity { .. } | Error::StateCapacity { .. } => PHASERL_MEMORY_TOO_SMALL,
         Error::LogShape => PHASERL_LOG_INVALID,
+        Error::Estimator => PHASERL_FILE_INVALID,
         Error::LogPolicy { .. } => PHASERL_LOG_OTHER_POLICY,
         _ => PHASERL_OTHER,
     }
@@ -158,6 +162,10 @@ pub unsafe extern "C" fn phaserl_load(
     if offset >= align_of::<Handle>() {
         return PHASERL_MEMORY_TOO_SMALL;
     }
+    let estimator = match policy.estimator() {
+        Ok(e) => e,
+        Err(e) => return status_of(e),
+    };
     let net = policy.network();
     let (width, state_len) = (net.required_capacity(), net.state_len());
     // SAFETY: `offset + size_of::<Handle>() + 4 * floats` fits in `memory_len` (checked above
@@ -169,6 +177,7 @@ pub unsafe extern "C" fn phaserl_load(
         core::ptr::write_bytes(floats, 0, 2 * width + state_len);
         handle.write(Handle {
             policy,
+            estimator,
             width,
             state_len,
             floats,
@@ -298,14 +307,50 @@ pub unsafe extern "C" fn phaserl_act(
 /// `p` is NULL or a live handle.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn phaserl_reset(p: *mut phaserl_policy) -> phaserl_status {
-    // SAFETY: forwarded.
-    let Some(h) = (unsafe { handle(p) }) else {
+    // SAFETY: by contract `p` is NULL or a live handle used by this caller only.
+    let Some(h) = (unsafe { p.cast::<Handle>().as_mut() }) else {
         return PHASERL_NULL_ARGUMENT;
     };
+    if let Some(e) = &mut h.estimator {
+        e.reset();
+    }
     // SAFETY: a live handle, this caller only.
     let (_, state) = unsafe { buffers(h) };
     state.fill(0.0);
     PHASERL_OK
+}
+
+/// See `phaserl.h`.
+///
+/// # Safety
+/// `p` is a live handle; `obs` is valid for `obs_len` floats; `phase` is writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn phaserl_estimate_phase(
+    p: *mut phaserl_policy,
+    obs: *const f32,
+    obs_len: usize,
+    phase: *mut f32,
+) -> phaserl_status {
+    // SAFETY: by contract `p` is NULL or a live handle used by this caller only.
+    let Some(h) = (unsafe { p.cast::<Handle>().as_mut() }) else {
+        return PHASERL_NULL_ARGUMENT;
+    };
+    if obs.is_null() || phase.is_null() {
+        return PHASERL_NULL_ARGUMENT;
+    }
+    let Some(e) = &mut h.estimator else {
+        return PHASERL_NO_ESTIMATOR;
+    };
+    // SAFETY: `obs` is valid for `obs_len` floats by contract.
+    let obs = unsafe { core::slice::from_raw_parts(obs, obs_len) };
+    match e.phase(obs) {
+        Ok(v) => {
+            // SAFETY: writable by contract.
+            unsafe { phase.write(v) };
+            PHASERL_OK
+        }
+        Err(err) => status_of(err),
+    }
 }
 
 /// See `phaserl.h`.
@@ -351,7 +396,7 @@ pub unsafe extern "C" fn phaserl_replay(
 }
 
 /// Every status with its name, for `phaserl_status_name`.
-const NAMES: [(phaserl_status, &[u8]); 17] = [
+const NAMES: [(phaserl_status, &[u8]); 18] = [
     (PHASERL_OK, b"PHASERL_OK\0"),
     (PHASERL_NULL_ARGUMENT, b"PHASERL_NULL_ARGUMENT\0"),
     (PHASERL_MEMORY_TOO_SMALL, b"PHASERL_MEMORY_TOO_SMALL\0"),
@@ -371,6 +416,7 @@ const NAMES: [(phaserl_status, &[u8]); 17] = [
     (PHASERL_LOG_INVALID, b"PHASERL_LOG_INVALID\0"),
     (PHASERL_LOG_OTHER_POLICY, b"PHASERL_LOG_OTHER_POLICY\0"),
     (PHASERL_REPLAY_MISMATCH, b"PHASERL_REPLAY_MISMATCH\0"),
+    (PHASERL_NO_ESTIMATOR, b"PHASERL_NO_ESTIMATOR\0"),
     (PHASERL_OTHER, b"PHASERL_OTHER\0"),
 ];
 

@@ -59,7 +59,10 @@ int main(int argc, char **argv) {
     for (int t = 0; t < STEPS; t++) {
         /* Inputs exact in binary floating point, so C and Rust compute the same ones. */
         for (size_t i = 0; i < n_obs; i++) obs[i] = (float)((t * 7 + (int)i * 3) % 11) / 4.0f - 1.0f;
+        /* The phase: the policy's own estimator if it carries one, else an exact ramp. */
         float phase = (float)t * 0.375f - 3.0f;
+        s = phaserl_estimate_phase(p, obs, n_obs, &phase);
+        if (s != PHASERL_OK && s != PHASERL_NO_ESTIMATOR) return fail("estimate_phase", s);
         uint32_t index = 0;
         s = phaserl_act(p, obs, n_obs, phase, out, n_out, &index, action, n_out);
         if (s != PHASERL_OK) return fail("act", s);

@@ -53,6 +53,10 @@ pub enum Error {
         /// The checksum of the policy given.
         loaded: u32,
     },
+    /// Phase-estimator parameters that make no sense (odd or too few phases, thresholds not
+    /// finite or not increasing).
+    #[error("invalid phase-estimator parameters")]
+    Estimator,
     /// A log whose observation or output widths are not the policy's.
     #[error("the log's observation or output widths differ from the policy's")]
     LogShape,

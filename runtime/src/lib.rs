@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 mod error;
+pub mod estimator;
 pub mod gru;
 pub mod layers;
 pub mod mlp;
@@ -12,6 +13,7 @@ pub mod policy;
 pub mod replay;
 
 pub use error::{Error, Result};
+pub use estimator::PhaseEstimator;
 pub use gru::RecurrentState;
 pub use mlp::{Buffers, Mlp, Observation, SliceWorkspace, Workspace};
 pub use phase::{ControlPoints, PhaseFunction, PhaseMixer, PhaseTable};

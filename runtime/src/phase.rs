@@ -71,7 +71,7 @@ impl PhaseFunction {
         if !phase.is_finite() {
             return Err(Error::NonFinitePhase);
         }
-                let k = f32::from(self.control_points);
+        let k = f32::from(self.control_points);
         // Dividing by the cycle first makes every multiple of 2pi land exactly on a knot.
         let t = cycle_position(phase, k);
         let knot = libm::floorf(t);
@@ -138,7 +138,7 @@ impl PhaseTable {
         if !phase.is_finite() {
             return Err(Error::NonFinitePhase);
         }
-                let n = f32::from(self.samples);
+        let n = f32::from(self.samples);
         let t = cycle_position(phase, n);
         let (knot, w) = match self.interpolation {
             Interpolation::Nearest => (libm::floorf(t + 0.5), 0.0),
@@ -338,12 +338,20 @@ mod tests {
         assert_eq!(n.eval(3.0 * step + 0.4 * step).unwrap().indices[0], 3);
         assert_eq!(n.eval(3.0 * step + 0.6 * step).unwrap().indices[0], 4);
         assert_eq!(n.eval(-0.4 * step).unwrap().indices[0], 0);
-        assert_eq!(n.eval(7.6 * step).unwrap().indices[0], 0, "wraps to the first sample");
+        assert_eq!(
+            n.eval(7.6 * step).unwrap().indices[0],
+            0,
+            "wraps to the first sample"
+        );
         let c = l.eval(5.25 * step).unwrap();
         assert_eq!((c.indices[0], c.indices[1], c.used), (5, 6, 2));
         assert!((c.weights[1] - 0.25).abs() < 1e-5);
         let c = l.eval(7.5 * step).unwrap();
-        assert_eq!((c.indices[0], c.indices[1]), (7, 0), "the last interval wraps");
+        assert_eq!(
+            (c.indices[0], c.indices[1]),
+            (7, 0),
+            "the last interval wraps"
+        );
         assert!(PhaseTable::new(1, Interpolation::Linear).is_err());
         assert!(PhaseTable::new(1025, Interpolation::Linear).is_err());
     }

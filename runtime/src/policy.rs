@@ -2,6 +2,7 @@
 
 use phaserl_export::{Head, PolicyFile};
 
+use crate::estimator::PhaseEstimator;
 use crate::gru::RecurrentState;
 use crate::mlp::{Buffers, Mlp, Observation};
 use crate::{Error, Result};
@@ -193,6 +194,17 @@ impl<'a> Policy<'a> {
         phase: f32,
     ) -> Result<Decision<'w>> {
         self.decide(workspace, state, obs, phase)
+    }
+
+    /// The phase estimator the file carries, at phase 0: for policies whose phase the device
+    /// computes from its own observation (`None` when the caller supplies the phase).
+    pub fn estimator(&self) -> Result<Option<PhaseEstimator>> {
+        self.network()
+            .file()
+            .header()
+            .estimator
+            .map(PhaseEstimator::new)
+            .transpose()
     }
 
     /// Whether the policy keeps a hidden state between steps.

@@ -24,6 +24,13 @@ pub enum Difference {
     },
     /// The outputs agree but the action does not (a corrupted action field).
     Action,
+    /// The policy's phase estimator gives another phase than the logged one.
+    Phase {
+        /// The logged bits.
+        logged: u32,
+        /// The bits the estimator gives now.
+        replayed: u32,
+    },
     /// The policy refuses the logged inputs now (it acted on them when the log was made).
     Refused(Error),
     /// The step's bytes cannot be decoded.
@@ -57,7 +64,8 @@ impl Replay {
 
 /// Replays `log` through `policy`, stopping at the first step that differs. The log must be
 /// the policy's (same file checksum) and the buffers wide enough; otherwise nothing is
-/// replayed and the error says why.
+/// replayed and the error says why. A policy with a phase estimator recomputes every step's
+/// phase from the logged observation and checks it against the logged phase too.
 pub fn replay<W: Buffers + ?Sized>(
     policy: &Policy<'_>,
     log: &Log<'_>,
@@ -87,6 +95,7 @@ pub fn replay<W: Buffers + ?Sized>(
         });
     };
     state.fill(0.0);
+    let mut estimator = policy.estimator()?;
     let mut matched = 0;
     for (step, logged) in log.steps().enumerate() {
         let mismatch = |difference| {
@@ -100,6 +109,31 @@ pub fn replay<W: Buffers + ?Sized>(
         };
         if logged.reset {
             state.fill(0.0);
+            if let Some(e) = &mut estimator {
+                e.reset();
+            }
+        }
+        if let Some(e) = &mut estimator {
+            let values = logged.observation();
+            let (h, v) = (e.spec().height_index, e.spec().velocity_index);
+            let (Some(h), Some(v)) = (values.get(h as usize), values.get(v as usize)) else {
+                return mismatch(Difference::Refused(Error::LogShape));
+            };
+            if !(h.is_finite() && v.is_finite()) {
+                let index = if h.is_finite() {
+                    e.spec().velocity_index
+                } else {
+                    e.spec().height_index
+                } as usize;
+                return mismatch(Difference::Refused(Error::NonFiniteObservation { index }));
+            }
+            let phase = e.update(h, v);
+            if phase.to_bits() != logged.phase {
+                return mismatch(Difference::Phase {
+                    logged: logged.phase,
+                    replayed: phase.to_bits(),
+                });
+            }
         }
         let obs = Observation::Bytes(logged.observation());
         let decision = match policy.step_with(workspace, state, obs, logged.phase()) {

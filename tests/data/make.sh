@@ -18,11 +18,11 @@ $B train --env wind --p-wind 0.6 --algo drqn --variant phase --steps 20000 --see
 cp "$T/r/policy.phrl" $D/drqn_phase.phrl
 $B eval $D/drqn_phase.phrl --env wind --p-wind 0.6 --start 5,0 --episodes 5 --record $D/drqn_phase.log
 
-# A Hopper-shaped phase actor (random weights) on 100 steps of synthetic observations.
-$B init --arch 11,64,64,3 --variant phase --head actor --seed 3 --out $D/actor_phase.phrl
+# A Hopper-shaped phase actor (random weights) that computes its phase with its estimator
+# (height in entry 0, vertical velocity in entry 5), on 100 steps of synthetic observations.
+$B init --arch 11,64,64,3 --variant phase --head actor --seed 3 --estimator 0,5,8,-0.5,0.5 --out $D/actor_phase.phrl
 OBS=$(awk 'BEGIN { for (t = 0; t < 100; t++) { printf "%s", (t ? ";" : ""); for (i = 0; i < 11; i++) printf "%s%.6f", (i ? "," : ""), sin(0.37 * t + i) } }')
-PHASE=$(awk 'BEGIN { for (t = 0; t < 100; t++) printf "%s%.4f", (t ? ";" : ""), 0.21 * t - 3 }')
-$B act $D/actor_phase.phrl --obs "$OBS" --phase "$PHASE" --record $D/actor_phase.log > /dev/null
+$B act $D/actor_phase.phrl --obs "$OBS" --record $D/actor_phase.log > /dev/null
 
 rm -r "$T"
 ls -l $D

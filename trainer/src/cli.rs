@@ -244,6 +244,10 @@ struct InitArgs {
     /// Upper action bound of an actor.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     action_high: f32,
+    /// A phase estimator for the device, `HEIGHT,VELOCITY,N,LOW,HIGH`: the observation entries
+    /// of height and vertical velocity, the number of phases and the two height thresholds.
+    #[arg(long, value_name = "H,V,N,LOW,HIGH")]
+    estimator: Option<String>,
     /// Make the first hidden layer a GRU (a recurrent policy, as Phase-DRQN's).
     #[arg(long)]
     recurrent: bool,
@@ -497,8 +501,9 @@ struct ActArgs {
     #[arg(long, allow_hyphen_values = true)]
     obs: String,
     /// The phase in radians; with several steps, one per step separated by `;` (or one for all).
-    #[arg(long, default_value = "0", allow_hyphen_values = true)]
-    phase: String,
+    /// Default 0; a policy with a phase estimator computes its phase itself and takes none.
+    #[arg(long, allow_hyphen_values = true)]
+    phase: Option<String>,
     /// Print one JSON line.
     #[arg(long)]
     json: bool,
@@ -543,6 +548,28 @@ where
     }
 }
 
+/// `HEIGHT,VELOCITY,N,LOW,HIGH` as estimator parameters.
+fn parse_estimator(s: &str) -> Result<phaserl_export::EstimatorSpec> {
+    let bad = || {
+        Error::Usage(format!(
+            "--estimator {s:?}: give HEIGHT,VELOCITY,N,LOW,HIGH"
+        ))
+    };
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [h, v, n, low, high] = parts[..] else {
+        return Err(bad());
+    };
+    let spec = phaserl_export::EstimatorSpec {
+        height_index: h.parse().map_err(|_| bad())?,
+        velocity_index: v.parse().map_err(|_| bad())?,
+        phases: n.parse().map_err(|_| bad())?,
+        low: low.parse().map_err(|_| bad())?,
+        high: high.parse().map_err(|_| bad())?,
+    };
+    phaserl_runtime::PhaseEstimator::new(spec)?;
+    Ok(spec)
+}
+
 fn init(a: InitArgs) -> Result<()> {
     let variant = variant_of(a.variant, a.k)?;
     if a.arch.len() < 2 {
@@ -559,10 +586,11 @@ fn init(a: InitArgs) -> Result<()> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(a.seed);
     let outputs = a.arch[a.arch.len() - 1];
     let (low, high) = (vec![a.action_low; outputs], vec![a.action_high; outputs]);
+    let estimator = a.estimator.as_deref().map(parse_estimator).transpose()?;
     let meta = PolicyMeta {
         head,
         action_bounds: matches!(head, Head::Actor).then_some((low.as_slice(), high.as_slice())),
-        estimator: None,
+        estimator,
         provenance: Provenance {
             environment: "none",
             algorithm: "init",
@@ -866,11 +894,23 @@ fn act(a: ActArgs) -> Result<()> {
         .split(';')
         .map(|s| numbers(s, "obs"))
         .collect::<Result<Vec<_>>>()?;
-    let mut phases = a
-        .phase
-        .split(';')
-        .map(|s| numbers(s, "phase").map(|v| v[0]))
-        .collect::<Result<Vec<_>>>()?;
+    let mut estimator = policy.estimator()?;
+    if estimator.is_some() && a.phase.is_some() {
+        return Err(Error::Usage(
+            "this policy computes its phase with its estimator: leave out --phase".into(),
+        ));
+    }
+    let mut phases = match (&mut estimator, &a.phase) {
+        (Some(e), _) => obs
+            .iter()
+            .map(|o| e.phase(o))
+            .collect::<std::result::Result<Vec<_>, _>>()?,
+        (None, Some(p)) => p
+            .split(';')
+            .map(|s| numbers(s, "phase").map(|v| v[0]))
+            .collect::<Result<Vec<_>>>()?,
+        (None, None) => vec![0.0],
+    };
     if phases.len() == 1 {
         phases = vec![phases[0]; obs.len()];
     }
@@ -1068,6 +1108,11 @@ fn replay(a: ReplayArgs) -> Result<()> {
                     f32::from_bits(replayed)
                 ),
                 Difference::Action => "the action (the outputs agree)".to_owned(),
+                Difference::Phase { logged, replayed } => format!(
+                    "the estimated phase: logged {}, the estimator gives {}",
+                    f32::from_bits(logged),
+                    f32::from_bits(replayed)
+                ),
                 Difference::Refused(e) => format!("the runtime refuses the logged inputs: {e}"),
                 Difference::Undecodable => "the step's bytes cannot be decoded".to_owned(),
                 _ => "unknown difference".to_owned(),
