@@ -28,7 +28,7 @@ impl PhaseEstimator {
     /// phase 0.
     pub fn new(spec: EstimatorSpec) -> Result<Self> {
         let valid = spec.phases >= 2
-            && spec.phases % 2 == 0
+            && spec.phases.is_multiple_of(2)
             && spec.low.is_finite()
             && spec.high.is_finite()
             && spec.low < spec.high;
