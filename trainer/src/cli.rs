@@ -468,6 +468,9 @@ struct ReproduceArgs {
     /// Only this family's columns (default: both DQN and DRQN).
     #[arg(long, value_enum)]
     algo: Option<AlgoArg>,
+    /// Adam learning rate for every run of the sweep (default: each family's own, 1e-4).
+    #[arg(long)]
+    lr: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -1233,7 +1236,10 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
         Some(AlgoArg::Drqn) => vec![tables::Family::Recurrent],
     };
-    let runs = table.plan(size, &families);
+    let mut runs = table.plan(size, &families);
+    if let Some(lr) = a.lr {
+        runs.iter_mut().for_each(|r| r.spec.dqn.lr = lr);
+    }
     let suffix = if a.quick { "-quick" } else { "" };
     let dir = a
         .collect

@@ -21,7 +21,7 @@ pub struct Footprint {
     pub workspace_bytes: usize,
     /// Bytes of the recurrent state (`RecurrentState<H>`, `4 H`; 0 for feed-forward).
     pub recurrent_state_bytes: usize,
-        /// Bytes of the phase estimator (`PhaseEstimator`: its parameters and the phase it gave
+    /// Bytes of the phase estimator (`PhaseEstimator`: its parameters and the phase it gave
     /// last; 0 when the policy carries none).
     pub estimator_state_bytes: usize,
     /// Everything the caller must reserve in RAM.
@@ -99,7 +99,7 @@ pub fn of(bytes: &[u8]) -> Result<Footprint> {
     let workspace_values = net.required_capacity();
     let workspace_bytes = 2 * 4 * workspace_values;
     let recurrent_state_bytes = 4 * net.state_len();
-        let estimator_state_bytes = match policy.estimator()? {
+    let estimator_state_bytes = match policy.estimator()? {
         Some(_) => std::mem::size_of::<phaserl_runtime::PhaseEstimator>(),
         None => 0,
     };

@@ -296,8 +296,17 @@ pub fn command_line(exe: &str, dir: &Path, planned: &PlannedRun, episodes: usize
         }
     };
     let f = folder.display();
+    let base = match s.recurrent {
+        Some(_) => DqnConfig::drqn(),
+        None => DqnConfig::default(),
+    };
+    let lr = if s.dqn.lr == base.lr {
+        String::new()
+    } else {
+        format!(" --lr {}", s.dqn.lr)
+    };
     format!(
-        "{exe} train {task} --algo {} --variant {} --seed {} --steps {} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
+        "{exe} train {task} --algo {} --variant {} --seed {} --steps {}{lr} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
         s.algorithm(),
         s.variant.name(),
         s.seed,
