@@ -1,8 +1,8 @@
 //! Episode logs: record an episode per policy kind through the trainer's evaluation (or a
 //! synthetic sequence for the actor), replay it through the runtime bit for bit, and see a
-//! flipped bit reported at exactly the step it was flipped in. The committed logs in
-//! `tests/data` (made by `tests/data/make.sh`) must replay too: `.ci/run` replays them again
-//! with the runtime built at opt-level 0, 3 and for the native CPU.
+//! flipped bit reported at exactly the step it was flipped in. (The committed logs in
+//! `tests/data` are replayed by `runtime/tests/committed_logs.rs`, which `.ci/run` also runs
+//! with the runtime built at opt-level 0, 3 and for the native CPU.)
 
 mod common;
 
@@ -223,19 +223,4 @@ fn a_log_of_another_policy_or_a_damaged_log_is_refused() {
     assert_eq!(rep.mismatch.unwrap().difference, Difference::Undecodable);
     assert!(replay_bytes(q, &q_log[..10]).is_err(), "a cut preamble");
     assert!(replay_bytes(q, b"PHRL not a log at all").is_err());
-}
-
-#[test]
-fn the_committed_logs_replay_bit_for_bit() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let mut checked = 0;
-    for name in ["q_phase", "drqn_phase", "actor_phase"] {
-        let policy = std::fs::read(dir.join(format!("{name}.phrl"))).unwrap();
-        let log = std::fs::read(dir.join(format!("{name}.log"))).unwrap();
-        let r = replay_bytes(&policy, &log).unwrap();
-        assert!(r.is_exact(), "{name}: {:?}", r.mismatch);
-        assert!(r.matched >= 50, "{name}: only {} steps", r.matched);
-        checked += 1;
-    }
-    assert_eq!(checked, 3);
 }

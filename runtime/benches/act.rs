@@ -19,6 +19,30 @@ use rand::{RngExt, SeedableRng};
 
 const WIDTHS: [u32; 4] = [11, 400, 300, 3];
 
+/// A header for the bench's policies (no normalisation, no estimator).
+fn bench_header(
+    variant: Variant,
+    head: Head,
+    observation_dim: u32,
+    layers: heapless::Vec<LayerSpec, 16>,
+) -> Header<'static> {
+    Header {
+        variant,
+        head,
+        observation_dim,
+        observation_norm: false,
+        layers,
+        estimator: None,
+        provenance: Provenance {
+            environment: "bench",
+            algorithm: "init",
+            seed: 0,
+            training_steps: 0,
+            trainer_version: "bench",
+        },
+    }
+}
+
 fn actor(variant: Variant) -> Vec<u8> {
     let mut layers = heapless::Vec::new();
     for (i, pair) in WIDTHS.windows(2).enumerate() {
@@ -35,21 +59,7 @@ fn actor(variant: Variant) -> Vec<u8> {
             }))
             .unwrap();
     }
-    let header = Header {
-        variant,
-        head: Head::Actor,
-        observation_dim: WIDTHS[0],
-        observation_norm: false,
-        layers,
-        estimator: None,
-        provenance: Provenance {
-            environment: "bench",
-            algorithm: "init",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "bench",
-        },
-    };
+    let header = bench_header(variant, Head::Actor, WIDTHS[0], layers);
     let layout = Layout::of(&header).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     let mut payload: Vec<f32> = (0..layout.len)
@@ -79,21 +89,7 @@ fn recurrent(variant: Variant, obs: u32, hidden: u32) -> Vec<u8> {
         .push(dense(hidden, hidden, Activation::Relu))
         .unwrap();
     layers.push(dense(hidden, 5, Activation::Linear)).unwrap();
-    let header = Header {
-        variant,
-        head: Head::QValues,
-        observation_dim: obs,
-        observation_norm: false,
-        layers,
-        estimator: None,
-        provenance: Provenance {
-            environment: "bench",
-            algorithm: "init",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "bench",
-        },
-    };
+    let header = bench_header(variant, Head::QValues, obs, layers);
     let layout = Layout::of(&header).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let payload: Vec<f32> = (0..layout.len)
