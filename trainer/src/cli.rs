@@ -877,6 +877,8 @@ enum ActionJson<'a> {
 struct ActJson<'a> {
     outputs: &'a [f32],
     action: ActionJson<'a>,
+    /// The phase the policy acted at (its estimator's, for a policy that carries one).
+    phase: f32,
 }
 
 fn act(a: ActArgs) -> Result<()> {
@@ -941,6 +943,7 @@ fn act(a: ActArgs) -> Result<()> {
         let line = ActJson {
             outputs: d.outputs,
             action,
+            phase: p,
         };
         if a.json {
             println!(
@@ -948,6 +951,9 @@ fn act(a: ActArgs) -> Result<()> {
                 serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
             );
         } else {
+            if estimator.is_some() {
+                println!("phase: {} (from the policy's estimator)", line.phase);
+            }
             println!("outputs: {:?}", line.outputs);
             match line.action {
                 ActionJson::Discrete(i) => println!("action: {i}"),

@@ -234,6 +234,9 @@ fn help_for_every_command() {
         "reproduce",
         "demo",
         "bench",
+        "replay",
+        "export",
+        "footprint",
     ] {
         let out = ok(&phaserl(&[cmd, "--help"]));
         assert!(out.contains("Usage"), "{cmd} --help");
