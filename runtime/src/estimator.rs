@@ -13,6 +13,7 @@
 
 use phaserl_export::EstimatorSpec;
 
+use crate::mlp::Observation;
 use crate::phase::CYCLE;
 use crate::{Error, Result};
 
@@ -69,12 +70,21 @@ impl PhaseEstimator {
 
     /// The phase for this step's observation, remembered for the next.
     pub fn phase(&mut self, obs: &[f32]) -> Result<f32> {
+        self.observe(Observation::Values(obs))
+    }
+
+    /// [`phase`](Self::phase) for an observation given either way (values, or little-endian
+    /// bytes as a log holds them).
+    pub fn observe(&mut self, obs: Observation<'_>) -> Result<f32> {
         let read = |i: u32| -> Result<f32> {
             let index = i as usize;
-            let v = *obs.get(index).ok_or(Error::ObservationLength {
-                expected: index + 1,
-                got: obs.len(),
-            })?;
+            if index >= obs.len() {
+                return Err(Error::ObservationLength {
+                    expected: index + 1,
+                    got: obs.len(),
+                });
+            }
+            let v = obs.get(index);
             if v.is_finite() {
                 Ok(v)
             } else {
@@ -89,7 +99,7 @@ impl PhaseEstimator {
     }
 
     /// The phase for a (finite) height and vertical velocity, remembered for the next step.
-    pub fn update(&mut self, height: f32, velocity: f32) -> f32 {
+    fn update(&mut self, height: f32, velocity: f32) -> f32 {
         let band = self.band_phase(height);
         let phase = if velocity > 0.0 {
             band

@@ -97,14 +97,14 @@ pub enum Observation<'o> {
 }
 
 impl Observation<'_> {
-    fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         match self {
             Observation::Values(v) => v.len(),
             Observation::Bytes(b) => b.len(),
         }
     }
 
-    fn get(&self, i: usize) -> f32 {
+    pub(crate) fn get(&self, i: usize) -> f32 {
         match self {
             Observation::Values(v) => v[i],
             Observation::Bytes(b) => b.get(i).unwrap_or(f32::NAN),

@@ -113,21 +113,12 @@ pub fn replay<W: Buffers + ?Sized>(
                 e.reset();
             }
         }
+        let obs = Observation::Bytes(logged.observation());
         if let Some(e) = &mut estimator {
-            let values = logged.observation();
-            let (h, v) = (e.spec().height_index, e.spec().velocity_index);
-            let (Some(h), Some(v)) = (values.get(h as usize), values.get(v as usize)) else {
-                return mismatch(Difference::Refused(Error::LogShape));
+            let phase = match e.observe(obs) {
+                Ok(p) => p,
+                Err(err) => return mismatch(Difference::Refused(err)),
             };
-            if !(h.is_finite() && v.is_finite()) {
-                let index = if h.is_finite() {
-                    e.spec().velocity_index
-                } else {
-                    e.spec().height_index
-                } as usize;
-                return mismatch(Difference::Refused(Error::NonFiniteObservation { index }));
-            }
-            let phase = e.update(h, v);
             if phase.to_bits() != logged.phase {
                 return mismatch(Difference::Phase {
                     logged: logged.phase,
@@ -135,7 +126,6 @@ pub fn replay<W: Buffers + ?Sized>(
                 });
             }
         }
-        let obs = Observation::Bytes(logged.observation());
         let decision = match policy.step_with(workspace, state, obs, logged.phase()) {
             Ok(d) => d,
             Err(e) => return mismatch(Difference::Refused(e)),

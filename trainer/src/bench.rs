@@ -91,6 +91,17 @@ fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Batch {
     }
 }
 
+/// Prints `row` as one JSON line, or as text by `text`.
+fn emit<T: Serialize>(json: bool, row: &T, text: impl FnOnce()) -> Result<()> {
+    if json {
+        let line = serde_json::to_string(row).map_err(|e| Error::Usage(e.to_string()))?;
+        println!("{line}");
+    } else {
+        text();
+    }
+    Ok(())
+}
+
 /// Median over `rounds` timed rounds (after one discarded warm-up round) of `calls` calls per
 /// second of the closure `round` returns; `setup` builds a fresh state for every round.
 fn median_rate<S>(
@@ -234,14 +245,9 @@ fn q_train(a: &BenchArgs, recurrent: bool) -> Result<()> {
             updates_per_step: spec.dqn.updates_per_step,
             steps_per_s: rate,
         };
-        if a.json {
-            println!(
-                "{}",
-                serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
-            );
-        } else {
+        emit(a.json, &row, || {
             println!("{:>10} {:>14.0}", row.variant, row.steps_per_s);
-        }
+        })?;
     }
     Ok(())
 }
@@ -353,12 +359,7 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
             us_per_action: 1e6 / rate,
             max_action_error: max_err,
         };
-        if a.json {
-            println!(
-                "{}",
-                serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
-            );
-        } else {
+        emit(a.json, &row, || {
             println!(
                 "| {} | {} | {} | {:.1} | {:.2e} |",
                 row.policy,
@@ -367,7 +368,7 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
                 row.us_per_action,
                 row.max_action_error
             );
-        }
+        })?;
     }
     Ok(())
 }
@@ -411,12 +412,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 let row = measure(v, batch, threads, &a)?;
                 let ratio = plain_rate.map_or(1.0, |p: f64| p / row.updates_per_s);
                 plain_rate.get_or_insert(row.updates_per_s);
-                if a.json {
-                    println!(
-                        "{}",
-                        serde_json::to_string(&row).map_err(|e| Error::Usage(e.to_string()))?
-                    );
-                } else {
+                emit(a.json, &row, || {
                     println!(
                         "{:>7} {:>5} {:>7} {:>11.1} {:>9.2} {:>10.1} {:>12.1} {:>9.0}%",
                         row.variant,
@@ -428,7 +424,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                         row.gflops_faer_same_shapes,
                         100.0 * row.gemm_efficiency
                     );
-                }
+                })?;
             }
         }
     }

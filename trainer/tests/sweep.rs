@@ -117,22 +117,25 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
         .unwrap();
     assert!(xargs.wait().unwrap().success(), "a planned command failed");
     let results = tmp("plan-results");
-    let out = Command::new(exe)
-        .args([
-            "reproduce",
-            "table1",
-            "--quick",
-            "--seeds",
-            "1",
-            "--algo",
-            "dqn",
-            "--collect",
-        ])
-        .arg(&dir)
-        .arg("--results")
-        .arg(&results)
-        .output()
-        .unwrap();
+    let collect = || {
+        Command::new(exe)
+            .args([
+                "reproduce",
+                "table1",
+                "--quick",
+                "--seeds",
+                "1",
+                "--algo",
+                "dqn",
+                "--collect",
+            ])
+            .arg(&dir)
+            .arg("--results")
+            .arg(&results)
+            .output()
+            .unwrap()
+    };
+    let out = collect();
     assert!(
         out.status.success(),
         "{}",
@@ -151,22 +154,7 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
     }
     // Collecting a folder with a run missing names the missing file.
     std::fs::remove_file(dir.join("row2/phase/seed1/eval.json")).unwrap();
-    let out = Command::new(exe)
-        .args([
-            "reproduce",
-            "table1",
-            "--quick",
-            "--seeds",
-            "1",
-            "--algo",
-            "dqn",
-            "--collect",
-        ])
-        .arg(&dir)
-        .arg("--results")
-        .arg(&results)
-        .output()
-        .unwrap();
+    let out = collect();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("row2/phase/seed1/eval.json"));
 }
