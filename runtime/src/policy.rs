@@ -31,6 +31,21 @@ pub struct QPolicy<'a> {
     mlp: Mlp<'a>,
 }
 
+/// An actor output `y` in `[-1, 1]` as an action in `[low, high]`: `mid + half * y`, clamped.
+/// The trainer explores through this same map, so what it stores is what a device would do.
+pub fn to_bounds(y: f32, low: f32, high: f32) -> f32 {
+    let (mid, half) = ((high + low) * 0.5, (high - low) * 0.5);
+    let a = mid + half * y;
+    // `f32::clamp`'s result for ordered bounds, without its panic on unordered ones.
+    if a < low {
+        low
+    } else if a > high {
+        high
+    } else {
+        a
+    }
+}
+
 /// The index of the largest value; ties go to the lowest index.
 pub fn argmax(values: &[f32]) -> usize {
     let mut best = 0;
@@ -96,8 +111,7 @@ impl<'a> Actor<'a> {
         let (low, high) = (file.array(low), file.array(high));
         let action = &mut spare[..y.len()];
         for ((a, &y), (l, h)) in action.iter_mut().zip(y).zip(low.iter().zip(high.iter())) {
-            let (mid, half) = ((h + l) * 0.5, (h - l) * 0.5);
-            *a = (mid + half * y).clamp(l, h);
+            *a = to_bounds(y, l, h);
         }
         Ok(Decision {
             outputs: y,

@@ -25,6 +25,9 @@ pub enum BenchWhat {
     /// Precomputed phase tables against the exact spline on a Hopper-sized phase actor:
     /// bytes, time per action and the largest action error over 10,000 phases.
     PhaseTable,
+    /// DDPG and TD3 training on hopper-v5 (or --env walker2d-v5): environment steps per
+    /// second with learning, every variant, after the 1,000 random warm-up steps.
+    DdpgTrain,
 }
 
 /// Flags of `phaserl bench`.
@@ -33,7 +36,7 @@ pub struct BenchArgs {
     /// The benchmark.
     #[arg(long, value_enum, default_value = "update")]
     what: BenchWhat,
-    /// dqn-train and drqn-train: environment steps per timed run.
+    /// dqn-train, drqn-train and ddpg-train: environment steps per timed run.
     #[arg(long, default_value_t = 20_000)]
     steps: u64,
     /// Batch sizes.
@@ -55,6 +58,9 @@ pub struct BenchArgs {
     /// Timing rounds per measurement, after one discarded warm-up round; the median is reported.
     #[arg(long, default_value_t = 5)]
     rounds: usize,
+    /// ddpg-train: the task (hopper-v5 or walker2d-v5).
+    #[arg(long, default_value = "hopper-v5")]
+    env: String,
     /// Print one JSON line per measurement instead of a table.
     #[arg(long)]
     json: bool,
@@ -137,12 +143,13 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
         )
     };
     let data = random_batch(batch, a.obs, a.act, 2);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
     let updates_per_s = median_rate(a.rounds, a.updates, fresh, |d| {
-        d.update(&data, par).map(drop)
+        d.update(&data, &mut rng, par).map(drop)
     })?;
 
     let mut ddpg = fresh()?;
-    let (_, shapes) = record_gemms(|| ddpg.update(&data, par));
+    let (_, shapes) = record_gemms(|| ddpg.update(&data, &mut rng, par));
     let flops: u64 = shapes.iter().map(|s| gemm_flops(s.m, s.n, s.k)).sum();
     let buffers = || {
         Ok(shapes
@@ -373,12 +380,77 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// DDPG and TD3 training speed per variant on a MuJoCo task: median over `rounds` fresh runs
+/// (after a warm-up run) of the steps after the random warm-up, one update per step.
+fn actor_critic_train(a: &BenchArgs) -> Result<()> {
+    use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining, Learner};
+    use crate::envs::{Body, Locomotion};
+    use crate::experiments::tables::VARIANTS;
+    let body = Body::parse(&a.env).ok_or_else(|| {
+        Error::Usage(format!(
+            "--env {}: ddpg-train runs hopper-v5 or walker2d-v5",
+            a.env
+        ))
+    })?;
+    // Any valid thresholds do for timing: the estimator costs the same at every height.
+    let (height_index, velocity_index) = body.estimator_inputs();
+    let estimator = phaserl_export::EstimatorSpec {
+        height_index,
+        velocity_index,
+        phases: 8,
+        low: 1.0,
+        high: 1.3,
+    };
+    if !a.json {
+        println!(
+            "DDPG and TD3 training on {}: environment steps per second with learning (one update per step, 1 thread), {} steps per run, median of {} runs",
+            body.name(),
+            a.steps,
+            a.rounds
+        );
+        println!("| learner | variant | steps/s |");
+        println!("|---|---|---|");
+    }
+    for learner in [Learner::Ddpg, Learner::Td3] {
+        for variant in VARIANTS {
+            let config = ActorCriticConfig::of(learner);
+            let warm = config.learning_starts;
+            let setup = || -> Result<_> {
+                let mut env = Locomotion::new(body, 1, Some(estimator))?;
+                let mut t =
+                    ActorCriticTraining::new(&mut env, variant, config, 1, crate::nn::Par::Seq)?;
+                t.run(&mut env, warm, |_| {})?;
+                Ok((env, t))
+            };
+            let rate = median_rate(a.rounds, 1, setup, |(env, t)| {
+                t.run(env, warm + a.steps, |_| {})
+            })? * a.steps as f64;
+            let row = TrainRow {
+                algorithm: learner.name(),
+                variant: variant.name(),
+                env: body.name().into(),
+                steps: a.steps,
+                updates_per_step: 1,
+                steps_per_s: rate,
+            };
+            emit(a.json, &row, || {
+                println!(
+                    "| {} | {} | {:.1} |",
+                    row.algorithm, row.variant, row.steps_per_s
+                );
+            })?;
+        }
+    }
+    Ok(())
+}
+
 /// Runs the benchmark and prints a table (or JSON lines).
 pub fn run(a: BenchArgs) -> Result<()> {
     match a.what {
         BenchWhat::DqnTrain => return q_train(&a, false),
         BenchWhat::DrqnTrain => return q_train(&a, true),
         BenchWhat::PhaseTable => return phase_tables(&a),
+        BenchWhat::DdpgTrain => return actor_critic_train(&a),
         BenchWhat::Update => {}
     }
     if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {

@@ -42,7 +42,7 @@ enum Command {
     /// Run a policy through the runtime on one observation and phase.
     Act(ActArgs),
     /// Train a policy on a task and export it to OUT/policy.phrl, with a CSV log of every episode.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Evaluate a policy greedily through the runtime (or a uniformly random policy).
     Eval(EvalArgs),
     /// Train and evaluate every cell of one of the paper's tables; write the table and curves.
@@ -58,9 +58,33 @@ enum Command {
     /// What a policy costs a device: flash bytes, the RAM the runtime needs for it, and the
     /// stack depth of one action.
     Footprint(FootprintArgs),
+    /// Step a MuJoCo task from a given state through the actions in a CSV file and print one
+    /// JSON line per step (obs, reward, terminated), to compare against another simulator.
+    Rollout(RolloutArgs),
     /// Re-export a `phase` policy as a precomputed phase table (N weight sets around the cycle,
     /// served by nearest sample or linear interpolation).
     Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct RolloutArgs {
+    /// The task: hopper-v5 or walker2d-v5.
+    #[arg(long, value_enum)]
+    env: EnvArg,
+    /// Start positions, every qpos entry, comma-separated (with --qvel); default: the task's
+    /// own reset with --seed.
+    #[arg(long, allow_hyphen_values = true, requires = "qvel")]
+    qpos: Option<String>,
+    /// Start velocities, every qvel entry, comma-separated (with --qpos).
+    #[arg(long, allow_hyphen_values = true, requires = "qpos")]
+    qvel: Option<String>,
+    /// CSV file with one action per line (comma-separated; blank lines and lines starting with
+    /// # are skipped). Stepping goes on past termination, as an unwrapped Gymnasium env does.
+    #[arg(long)]
+    actions: PathBuf,
+    /// Seed of the reset when no start state is given.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -262,6 +286,23 @@ enum EnvArg {
     Freeway,
     /// Flying with Wind (cyclic dynamics); see --p-wind and --directions.
     Wind,
+    /// Gymnasium's Hopper-v5 on MuJoCo 3.17.0 (11 observations, 3 actions).
+    #[value(name = "hopper-v5")]
+    HopperV5,
+    /// Gymnasium's Walker2d-v5 on MuJoCo 3.17.0 (17 observations, 6 actions).
+    #[value(name = "walker2d-v5")]
+    Walker2dV5,
+}
+
+impl EnvArg {
+    /// The MuJoCo body, for the locomotion tasks.
+    fn body(self) -> Option<crate::envs::Body> {
+        match self {
+            EnvArg::HopperV5 => Some(crate::envs::Body::Hopper),
+            EnvArg::Walker2dV5 => Some(crate::envs::Body::Walker2d),
+            EnvArg::Freeway | EnvArg::Wind => None,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -270,6 +311,21 @@ enum AlgoArg {
     Dqn,
     /// DRQN (Hausknecht and Stone 2015): a GRU first hidden layer, the current frame only.
     Drqn,
+    /// DDPG (Lillicrap et al. 2015), as the paper ran it: the MuJoCo tasks.
+    Ddpg,
+    /// TD3 (Fujimoto et al. 2018): DDPG with twin critics, a delayed actor and target noise.
+    Td3,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum ProtocolArg {
+    /// Short: --steps environment steps.
+    S,
+    /// Long: 4 x --steps.
+    L,
+    /// Fine-tune: np for 70% of --steps, then phase from its weights at a tenth of the learning
+    /// rates for the rest, thresholds from the np agent's own motion.
+    Ft,
 }
 
 /// The task a command runs on.
@@ -303,6 +359,12 @@ impl EnvArgs {
                 p_wind: self.p_wind,
                 directions: self.directions,
             },
+            EnvArg::HopperV5 | EnvArg::Walker2dV5 => EnvSpec::Locomotion {
+                body: self
+                    .env
+                    .body()
+                    .ok_or_else(|| Error::Usage("not a body".into()))?,
+            },
         })
     }
 }
@@ -323,11 +385,14 @@ struct TrainArgs {
     /// Seed of everything random in the run.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Environment steps (default: the paper's 50,000).
+    /// Environment steps (default: the paper's 50,000). With --algo ddpg or td3 the short
+    /// budget S, which --protocol scales (default: Table 3's S).
     #[arg(long)]
     steps: Option<u64>,
     #[command(flatten)]
     dqn: DqnArgs,
+    #[command(flatten)]
+    actor_critic: ActorCriticArgs,
     /// Folder for log.csv and policy.phrl.
     #[arg(long)]
     out: PathBuf,
@@ -340,6 +405,33 @@ struct TrainArgs {
     /// Steps between checkpoints written to OUT/checkpoint.bin.
     #[arg(long, default_value_t = 10_000)]
     checkpoint_every: u64,
+}
+
+/// DDPG's and TD3's options; each hyperparameter defaults to the learner's own.
+#[derive(clap::Args, Debug, Default)]
+struct ActorCriticArgs {
+    /// DDPG/TD3: the paper's training protocol.
+    #[arg(long, value_enum)]
+    protocol: Option<ProtocolArg>,
+    /// DDPG/TD3: the phase estimator HEIGHT,VELOCITY,N,LOW,HIGH for ip, ip-sincos and phase
+    /// under S and L.
+    #[arg(long, conflicts_with = "estimator_from")]
+    estimator: Option<String>,
+    /// DDPG/TD3: derive the estimator's thresholds from this trained np policy's motion.
+    #[arg(long, value_name = "NP_POLICY")]
+    estimator_from: Option<PathBuf>,
+    /// DDPG/TD3: actor learning rate.
+    #[arg(long)]
+    actor_lr: Option<f64>,
+    /// DDPG/TD3: critic learning rate.
+    #[arg(long)]
+    critic_lr: Option<f64>,
+    /// DDPG/TD3: soft target update rate.
+    #[arg(long)]
+    tau: Option<f32>,
+    /// DDPG/TD3: threads each update's batch is split over (results depend on the count).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
 }
 
 /// DQN's hyperparameters; each defaults to `DqnConfig::default()`.
@@ -408,9 +500,9 @@ struct EvalArgs {
     policy: Option<PathBuf>,
     #[command(flatten)]
     task: EnvArgs,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 1000)]
-    episodes: usize,
+    /// Episodes to run (default 1000 on the grid worlds, 100 on the MuJoCo tasks).
+    #[arg(long)]
+    episodes: Option<usize>,
     /// Start cell x,y (the paper's evaluation start is 5,0); random free cells if omitted.
     #[arg(long, value_parser = parse_cell)]
     start: Option<(i32, i32)>,
@@ -437,6 +529,8 @@ enum TableArg {
     Table1,
     /// Flying with Wind (the paper's Table 2).
     Table2,
+    /// Hopper and Walker with DDPG under the S, L and FT protocols (the paper's Table 3).
+    Table3,
 }
 
 #[derive(clap::Args, Debug)]
@@ -471,6 +565,10 @@ struct ReproduceArgs {
     /// Adam learning rate for every run of the sweep (default: each family's own, 1e-4).
     #[arg(long)]
     lr: Option<f64>,
+    /// Table 3: the short budget S in environment steps (L is 4 S; default 15,000; 2,000 with
+    /// --quick).
+    #[arg(long)]
+    short_steps: Option<u64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -540,13 +638,14 @@ where
         Command::Init(a) => init(a),
         Command::Inspect(a) => inspect(a),
         Command::Act(a) => act(a),
-        Command::Train(a) => train(a),
+        Command::Train(a) => train(*a),
         Command::Eval(a) => eval(a),
         Command::Reproduce(a) => reproduce(a),
         Command::Demo(a) => demo(a),
         Command::Bench(a) => crate::bench::run(a),
         Command::Replay(a) => replay(a),
         Command::Footprint(a) => footprint(a),
+        Command::Rollout(a) => rollout(a),
         Command::Export(a) => export(a),
     }
 }
@@ -970,9 +1069,28 @@ fn act(a: ActArgs) -> Result<()> {
 fn train(a: TrainArgs) -> Result<()> {
     use crate::algos::dqn::DqnConfig;
     use crate::experiments::run::{self, RunSpec};
+    let continuous = matches!(a.algo, AlgoArg::Ddpg | AlgoArg::Td3);
+    if continuous || a.task.env.body().is_some() {
+        return train_locomotion(a);
+    }
+    let ac = &a.actor_critic;
+    if ac.protocol.is_some()
+        || ac.estimator.is_some()
+        || ac.estimator_from.is_some()
+        || ac.actor_lr.is_some()
+        || ac.critic_lr.is_some()
+        || ac.tau.is_some()
+    {
+        return Err(Error::Usage(
+            "--protocol, --estimator, --estimator-from, --actor-lr, --critic-lr and --tau are \
+             DDPG's and TD3's (add --algo ddpg or td3 and a MuJoCo --env)"
+                .into(),
+        ));
+    }
     let (mut dqn, recurrent, frames) = match a.algo {
         AlgoArg::Dqn => (DqnConfig::default(), None, 3),
         AlgoArg::Drqn => (DqnConfig::drqn(), Some(a.dqn.sequence()), 1),
+        AlgoArg::Ddpg | AlgoArg::Td3 => unreachable!("handled above"),
     };
     if recurrent.is_none() && (a.dqn.sequence_length.is_some() || a.dqn.burn_in.is_some()) {
         return Err(Error::Usage(
@@ -1029,6 +1147,206 @@ fn train(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// Comma-separated f64s (exact: the digits round-trip).
+fn parse_floats(flag: &str, s: &str) -> Result<Vec<f64>> {
+    s.split(',')
+        .map(|v| {
+            let v = v.trim();
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| Error::Usage(format!("{flag}: {v:?} is not a finite number")))
+        })
+        .collect()
+}
+
+fn rollout(a: RolloutArgs) -> Result<()> {
+    use crate::envs::{Environment, Locomotion};
+    let body = a.env.body().ok_or_else(|| {
+        Error::Usage("rollout steps a MuJoCo task: --env hopper-v5 or walker2d-v5".into())
+    })?;
+    let text = std::fs::read_to_string(&a.actions).map_err(|source| Error::Io {
+        path: a.actions.display().to_string(),
+        source,
+    })?;
+    let mut actions = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        actions.push(parse_floats(
+            &format!("{} line {}", a.actions.display(), i + 1),
+            line,
+        )?);
+    }
+    let mut env = Locomotion::new(body, a.seed, None)?;
+    if let (Some(qpos), Some(qvel)) = (&a.qpos, &a.qvel) {
+        env.set_state(
+            &parse_floats("--qpos", qpos)?,
+            &parse_floats("--qvel", qvel)?,
+        )?;
+    }
+    let width = match env.action_space() {
+        crate::envs::ActionSpace::Continuous { low, .. } => low.len(),
+        crate::envs::ActionSpace::Discrete(_) => 0,
+    };
+    let mut out = std::io::stdout().lock();
+    for (t, action) in actions.iter().enumerate() {
+        if action.len() != width {
+            return Err(Error::Usage(format!(
+                "{}: action {} has {} values, {} takes {width}",
+                a.actions.display(),
+                t + 1,
+                action.len(),
+                body.name()
+            )));
+        }
+        let s = env.step_exact(action);
+        let line = serde_json::json!({
+            "step": t + 1,
+            "obs": env.observation_exact(),
+            "reward": s.reward,
+            "terminated": s.terminated,
+            "truncated": s.truncated,
+        });
+        std::io::Write::write_fmt(&mut out, format_args!("{line}\n")).map_err(|source| {
+            Error::Io {
+                path: "stdout".into(),
+                source,
+            }
+        })?;
+    }
+    Ok(())
+}
+
+/// `train` for DDPG and TD3 on the MuJoCo tasks.
+fn train_locomotion(a: TrainArgs) -> Result<()> {
+    use crate::algos::actor_critic::{ActorCriticConfig, Learner};
+    use crate::experiments::locomotion::{self, LocomotionSpec, Protocol};
+    let (Some(body), learner) = (
+        a.task.env.body(),
+        match a.algo {
+            AlgoArg::Ddpg => Learner::Ddpg,
+            AlgoArg::Td3 => Learner::Td3,
+            AlgoArg::Dqn | AlgoArg::Drqn => {
+                return Err(Error::Usage(
+                    "the MuJoCo tasks have continuous actions: use --algo ddpg or td3".into(),
+                ));
+            }
+        },
+    ) else {
+        return Err(Error::Usage(
+            "DDPG and TD3 train on the MuJoCo tasks: --env hopper-v5 or walker2d-v5".into(),
+        ));
+    };
+    let d = &a.dqn;
+    if d.lr.is_some()
+        || d.target_period.is_some()
+        || d.epsilon_decay.is_some()
+        || d.epsilon_end.is_some()
+        || d.updates_per_step.is_some()
+        || d.huber
+        || d.sequence_length.is_some()
+        || d.burn_in.is_some()
+    {
+        return Err(Error::Usage(
+            "that flag is DQN's; DDPG and TD3 take --actor-lr, --critic-lr, --tau, --batch, \
+             --gamma and --learning-starts"
+                .into(),
+        ));
+    }
+    if a.resume {
+        return Err(Error::Usage(
+            "DDPG and TD3 runs do not checkpoint yet: --resume is DQN's and DRQN's".into(),
+        ));
+    }
+    let ac = &a.actor_critic;
+    let mut config = ActorCriticConfig::of(learner);
+    config.batch = d.batch.unwrap_or(config.batch);
+    config.learning_starts = d.learning_starts.unwrap_or(config.learning_starts);
+    config.nets.gamma = d.gamma.unwrap_or(config.nets.gamma);
+    config.nets.actor_lr = ac.actor_lr.unwrap_or(config.nets.actor_lr);
+    config.nets.critic_lr = ac.critic_lr.unwrap_or(config.nets.critic_lr);
+    config.nets.tau = ac.tau.unwrap_or(config.nets.tau);
+    let estimator = match (&ac.estimator, &ac.estimator_from) {
+        (Some(e), _) => Some(parse_estimator(e)?),
+        (None, Some(path)) => {
+            let e = locomotion::derive_estimator(body, &policy_file::read(path)?)?;
+            println!(
+                "estimator from {}: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
+                path.display(),
+                e.height_index,
+                e.velocity_index,
+                e.phases,
+                e.low,
+                e.high
+            );
+            Some(e)
+        }
+        (None, None) => None,
+    };
+    let protocol = match ac.protocol.unwrap_or(ProtocolArg::S) {
+        ProtocolArg::S => Protocol::Short,
+        ProtocolArg::L => Protocol::Long,
+        ProtocolArg::Ft => Protocol::FineTune,
+    };
+    let spec = LocomotionSpec {
+        body,
+        variant: variant_of(a.variant, a.k)?,
+        protocol,
+        short_steps: a.steps.unwrap_or(crate::experiments::table3::SHORT_STEPS),
+        seed: a.seed,
+        estimator,
+        config,
+        threads: ac.threads,
+    };
+    let total = protocol.total_steps(spec.short_steps);
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
+            .map_err(|e| Error::Usage(e.to_string()))?,
+    );
+    let mut recent = std::collections::VecDeque::new();
+    let out = locomotion::train(&spec, |e| {
+        recent.push_back(e.ret);
+        if recent.len() > 20 {
+            recent.pop_front();
+        }
+        bar.set_position(e.env_step);
+        let mean = recent.iter().sum::<f32>() / recent.len() as f32;
+        bar.set_message(format!(
+            "{} episodes, mean return (last 20) {mean:.1}",
+            e.index + 1
+        ));
+    })?;
+    bar.finish();
+    crate::experiments::run::write(
+        &a.out,
+        &crate::experiments::run::RunOutput {
+            episodes: out.episodes.clone(),
+            policy: out.policy,
+        },
+    )?;
+    if let Some(e) = out.estimator {
+        println!(
+            "phase estimator in the policy: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
+            e.height_index, e.velocity_index, e.phases, e.low, e.high
+        );
+    }
+    println!(
+        "wrote {} ({} episodes) and {}",
+        a.out.join("log.csv").display(),
+        out.episodes.len(),
+        a.out.join("policy.phrl").display()
+    );
+    Ok(())
+}
+
 fn eval(a: EvalArgs) -> Result<()> {
     let start = a.start;
     let spec = a.task.spec()?;
@@ -1059,7 +1377,11 @@ fn eval(a: EvalArgs) -> Result<()> {
     let stats = crate::experiments::eval::evaluate_recorded(
         &mut env,
         policy.as_ref(),
-        a.episodes,
+        a.episodes.unwrap_or(if a.task.env.body().is_some() {
+            100
+        } else {
+            1000
+        }),
         a.seed,
         log.as_mut(),
     )?;
@@ -1230,7 +1552,11 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     let table = match a.table {
         TableArg::Table1 => tables::Table::One,
         TableArg::Table2 => tables::Table::Two,
+        TableArg::Table3 => return reproduce_table3(a),
     };
+    if a.short_steps.is_some() {
+        return Err(Error::Usage("--short-steps is table3's".into()));
+    }
     let mut size = if a.quick {
         tables::SweepSize::QUICK
     } else {
@@ -1241,6 +1567,11 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         None => tables::Family::ALL.to_vec(),
         Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
         Some(AlgoArg::Drqn) => vec![tables::Family::Recurrent],
+        Some(AlgoArg::Ddpg | AlgoArg::Td3) => {
+            return Err(Error::Usage(
+                "tables 1 and 2 are DQN's and DRQN's (--algo dqn or drqn)".into(),
+            ));
+        }
     };
     let mut runs = table.plan(size, &families);
     if let Some(lr) = a.lr {
@@ -1334,6 +1665,119 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
     let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
     let path = results.join(format!("{}.md", table.name()));
+    policy_file::write_atomic(&path, md.as_bytes())?;
+    print!("{md}");
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// `reproduce table3`: the DDPG (or TD3) sweep on Hopper and Walker.
+fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
+    use crate::algos::actor_critic::Learner;
+    use crate::experiments::table3::{self, Sweep};
+    if a.lr.is_some() {
+        return Err(Error::Usage(
+            "--lr is DQN's; table3 keeps DDPG's own rates".into(),
+        ));
+    }
+    let learner = match a.algo {
+        None | Some(AlgoArg::Ddpg) => Learner::Ddpg,
+        Some(AlgoArg::Td3) => Learner::Td3,
+        Some(AlgoArg::Dqn | AlgoArg::Drqn) => {
+            return Err(Error::Usage("table3 is DDPG's (or --algo td3)".into()));
+        }
+    };
+    let mut sweep = Sweep {
+        learner,
+        ..Sweep::default()
+    };
+    if a.quick {
+        (sweep.short_steps, sweep.seeds, sweep.eval_episodes) = (2_000, 2, 5);
+    }
+    sweep.short_steps = a.short_steps.unwrap_or(sweep.short_steps);
+    sweep.seeds = a.seeds.unwrap_or(sweep.seeds);
+    let runs = sweep.plan();
+    let suffix = match (learner, a.quick) {
+        (Learner::Ddpg, false) => String::new(),
+        (l, q) => format!("-{}{}", l.name(), if q { "-quick" } else { "" }),
+    };
+    let dir = a
+        .collect
+        .clone()
+        .or(a.out.clone())
+        .unwrap_or_else(|| PathBuf::from(format!("runs/table3{suffix}")));
+    if a.plan {
+        // The np S runs come first: every ip and phase S and L run reads its thresholds.
+        let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
+        for p in &runs {
+            println!("{}", sweep.command_line(&exe, &dir, p));
+        }
+        return Ok(());
+    }
+    let start = std::time::Instant::now();
+    if a.collect.is_none() {
+        let workers = a
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let bar = indicatif::ProgressBar::new(runs.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+            )
+            .map_err(|e| Error::Usage(e.to_string()))?,
+        );
+        bar.set_position(
+            runs.iter()
+                .filter(|p| dir.join(&p.folder).join("eval.json").exists())
+                .count() as u64,
+        );
+        sweep.execute_all(&dir, &runs, workers, |_| bar.inc(1))?;
+        bar.finish();
+    }
+    let finished = table3::collect(&dir, &runs)?;
+    let results = a.results.clone().unwrap_or_else(|| {
+        if a.quick {
+            dir.clone()
+        } else {
+            PathBuf::from("results")
+        }
+    });
+    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
+        path: results.display().to_string(),
+        source,
+    })?;
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let command = format!(
+        "phaserl {}` on {} ({}), {}; runs in `{}",
+        args.join(" "),
+        machine(),
+        if a.collect.is_some() {
+            "collected from finished runs".to_owned()
+        } else {
+            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
+        },
+        format_date(),
+        dir.display()
+    );
+    let mut md = table3::markdown(&sweep, &runs, &finished, &command);
+    let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
+    md.push_str("
+## Learning curves
+
+Training return over environment steps (exploration noise on), seed-mean and the band between the lowest and highest seed.
+
+");
+    for p in &pngs {
+        if let Some(name) = p.file_name() {
+            md.push_str(&format!("![{0}]({0})\n", name.to_string_lossy()));
+        }
+    }
+    let name = if learner == Learner::Ddpg {
+        "table3.md".to_owned()
+    } else {
+        format!("table3-{}.md", learner.name())
+    };
+    let path = results.join(name);
     policy_file::write_atomic(&path, md.as_bytes())?;
     print!("{md}");
     eprintln!("wrote {}", path.display());

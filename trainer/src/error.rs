@@ -13,6 +13,9 @@ pub enum Error {
     /// A training checkpoint could not be written, read, or does not fit the run.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// MuJoCo could not load a model or allocate its data.
+    #[error("MuJoCo: {0}")]
+    Simulator(String),
     /// A file operation failed.
     #[error("{path}: {source}")]
     Io {

@@ -237,6 +237,7 @@ fn help_for_every_command() {
         "replay",
         "export",
         "footprint",
+        "rollout",
     ] {
         let out = ok(&phaserl(&[cmd, "--help"]));
         assert!(out.contains("Usage"), "{cmd} --help");
@@ -624,4 +625,213 @@ fn record_replay_export_and_footprint() {
         assert_eq!(u("ram_bytes"), u("workspace_bytes") + state);
         assert!(u("stack_bytes") > 0 && u("stack_bytes") < 65536, "{f}");
     }
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn joined(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:?}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// `rollout` from a recorded Gymnasium start state through its actions prints exactly its
+/// observations, rewards and flags, one JSON line per step.
+#[test]
+fn rollout_prints_gymnasium_s_trajectory() {
+    for (file, env) in [
+        ("hopper_v5_seed1.json", "hopper-v5"),
+        ("walker2d_v5_seed0.json", "walker2d-v5"),
+    ] {
+        let path = format!("{}/tests/data/gymnasium/{file}", env!("CARGO_MANIFEST_DIR"));
+        let f: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let steps = f["steps"].as_array().unwrap();
+        let csv = tmp(&format!("{env}-actions.csv"));
+        let text: String = std::iter::once("# one action per line\n".to_owned())
+            .chain(steps.iter().map(|s| joined(&floats(&s["action"])) + "\n"))
+            .collect();
+        std::fs::write(&csv, text).unwrap();
+        let out = ok(&phaserl(&[
+            "rollout",
+            "--env",
+            env,
+            "--qpos",
+            &joined(&floats(&f["qpos0"])),
+            "--qvel",
+            &joined(&floats(&f["qvel0"])),
+            "--actions",
+            csv.to_str().unwrap(),
+        ]));
+        let lines: Vec<serde_json::Value> = out
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), steps.len());
+        for (t, (got, want)) in lines.iter().zip(steps).enumerate() {
+            assert_eq!(got["step"], t + 1);
+            assert_eq!(floats(&got["obs"]), floats(&want["obs"]), "{env} step {t}");
+            assert_eq!(
+                got["reward"].as_f64(),
+                want["reward"].as_f64(),
+                "{env} step {t}"
+            );
+            assert_eq!(got["terminated"], want["terminated"], "{env} step {t}");
+        }
+        // A state of the wrong size and a short action are clear errors.
+        fails_cleanly(&phaserl(&[
+            "rollout",
+            "--env",
+            env,
+            "--qpos",
+            "0,1",
+            "--qvel",
+            "0,0",
+            "--actions",
+            csv.to_str().unwrap(),
+        ]));
+        std::fs::write(&csv, "0.1\n").unwrap();
+        fails_cleanly(&phaserl(&[
+            "rollout",
+            "--env",
+            env,
+            "--actions",
+            csv.to_str().unwrap(),
+        ]));
+    }
+    fails_cleanly(&phaserl(&[
+        "rollout",
+        "--env",
+        "wind",
+        "--actions",
+        "x.csv",
+    ]));
+}
+
+/// The command line: a fine-tuned Phase-DDPG on Hopper (shrunk to 1,200 steps), its
+/// estimator in the file, `eval` through the runtime, and the flags that do not fit refused.
+#[test]
+fn train_ddpg_fine_tune_on_hopper_and_eval_it() {
+    let out = tmp("ddpg-ft");
+    let o = out.to_str().unwrap();
+    let printed = ok(&phaserl(&[
+        "train",
+        "--env",
+        "hopper-v5",
+        "--algo",
+        "ddpg",
+        "--variant",
+        "phase",
+        "--protocol",
+        "ft",
+        "--steps",
+        "1200",
+        "--learning-starts",
+        "600",
+        "--batch",
+        "16",
+        "--out",
+        o,
+        "--quiet",
+    ]));
+    assert!(
+        printed.contains("phase estimator in the policy: height obs[0], velocity obs[6], 8 phases")
+    );
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert!(log.starts_with("episode,env_step,start_phase,steps,return\n"));
+    let policy = out.join("policy.phrl");
+    let p = policy.to_str().unwrap();
+    let summary = ok(&phaserl(&["inspect", p]));
+    assert!(
+        summary.contains("variant phase with 4 control points"),
+        "{summary}"
+    );
+    assert!(summary.contains("phase estimator: height obs[0], velocity obs[6], 8 phases"));
+    assert!(summary.contains("layers 11 -> 400 relu -> 300 relu -> 3 tanh"));
+    let line = ok(&phaserl(&[
+        "eval",
+        p,
+        "--env",
+        "hopper-v5",
+        "--episodes",
+        "3",
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap();
+    assert_eq!(v["episodes"], 3);
+    assert_eq!(v["env"], "hopper-v5");
+    assert!(v["mean_return"].as_f64().unwrap().is_finite());
+    // A recorded Hopper episode replays bit for bit, phases recomputed by the file's estimator.
+    let log = out.join("ep.log");
+    let l = log.to_str().unwrap();
+    ok(&phaserl(&[
+        "eval",
+        p,
+        "--env",
+        "hopper-v5",
+        "--episodes",
+        "2",
+        "--record",
+        l,
+    ]));
+    let replayed = ok(&phaserl(&["replay", l, "--policy", p]));
+    assert!(replayed.contains("replayed bit for bit"), "{replayed}");
+    // The same policy on the other body, the phase variants without thresholds, DQN flags and
+    // DQN on a body: one clear error each.
+    fails_cleanly(&phaserl(&[
+        "eval",
+        p,
+        "--env",
+        "walker2d-v5",
+        "--episodes",
+        "1",
+    ]));
+    for bad in [
+        &["--variant", "ip", "--protocol", "s"][..],
+        &["--variant", "np", "--protocol", "ft"],
+        &["--variant", "np", "--lr", "0.1"],
+        &["--variant", "np", "--resume"],
+    ] {
+        let mut args = vec![
+            "train",
+            "--env",
+            "hopper-v5",
+            "--algo",
+            "ddpg",
+            "--steps",
+            "10",
+            "--out",
+            o,
+        ];
+        args.extend_from_slice(bad);
+        fails_cleanly(&phaserl(&args));
+    }
+    fails_cleanly(&phaserl(&[
+        "train",
+        "--env",
+        "hopper-v5",
+        "--steps",
+        "10",
+        "--out",
+        o,
+    ]));
+    fails_cleanly(&phaserl(&[
+        "train", "--env", "wind", "--algo", "td3", "--out", o,
+    ]));
+    fails_cleanly(&phaserl(&[
+        "train",
+        "--env",
+        "wind",
+        "--protocol",
+        "ft",
+        "--out",
+        o,
+    ]));
 }

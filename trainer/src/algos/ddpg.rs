@@ -1,22 +1,29 @@
-//! The DDPG learning step (Lillicrap et al. 2015) with phase-functioned or plain networks.
+//! DDPG (Lillicrap et al. 2015) and TD3 (Fujimoto et al. 2018) learning steps with
+//! phase-functioned or plain networks.
 //!
 //! Actor: `obs -> 400 ReLU -> 300 ReLU -> act tanh`. Critic: `obs -> 400 ReLU`, then the action
 //! joins the first hidden layer's output: `[h1, a] -> 300 ReLU -> 1`. The critic is two `Mlp`s:
 //! the phase enters its first part as the variant says and (for `phase`) its second part through
 //! the spline too; input-phase variants append the phase to the observation only once.
+//!
+//! TD3 is DDPG with three changes, each a field of [`DdpgConfig`]: twin critics whose smaller
+//! target is the bootstrap, the actor (and the targets) updated every second critic update, and
+//! clipped Gaussian noise on the target action.
 
 use std::ops::Range;
 
 use phaserl_export::{Activation, Variant};
 use rand::Rng;
+use rand::rngs::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use crate::Result;
+use crate::algos::noise::standard_normal;
 use crate::algos::replay::Batch;
 use crate::nn::{Adam, Mlp, MlpCache, Par};
 
-/// DDPG's hyperparameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// DDPG's (or TD3's) hyperparameters.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DdpgConfig {
     /// Discount.
     pub gamma: f32,
@@ -28,9 +35,18 @@ pub struct DdpgConfig {
     pub critic_lr: f64,
     /// Hidden widths (the paper: 400, 300).
     pub hidden: [usize; 2],
+    /// TD3: two critics, the smaller target bootstraps. DDPG: one.
+    pub twin_critics: bool,
+    /// Critic updates per actor (and target) update: 1 for DDPG, 2 for TD3.
+    pub policy_delay: u32,
+    /// Standard deviation of the Gaussian noise on target actions (0: none, as in DDPG).
+    pub target_noise: f32,
+    /// The target noise is clipped to `+-target_noise_clip`.
+    pub target_noise_clip: f32,
 }
 
 impl Default for DdpgConfig {
+    /// DDPG as the paper ran it: one critic, actor 1e-4, critic 1e-3, soft targets.
     fn default() -> Self {
         DdpgConfig {
             gamma: 0.99,
@@ -38,6 +54,26 @@ impl Default for DdpgConfig {
             actor_lr: 1e-4,
             critic_lr: 1e-3,
             hidden: [400, 300],
+            twin_critics: false,
+            policy_delay: 1,
+            target_noise: 0.0,
+            target_noise_clip: 0.0,
+        }
+    }
+}
+
+impl DdpgConfig {
+    /// TD3's changes on the same networks: twin critics, policy delay 2, target noise 0.2
+    /// clipped at 0.5, both learning rates 1e-3 (Fujimoto et al.).
+    pub fn td3() -> Self {
+        DdpgConfig {
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            twin_critics: true,
+            policy_delay: 2,
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+            ..DdpgConfig::default()
         }
     }
 }
@@ -147,21 +183,23 @@ struct Shard {
     actor: MlpCache<f32>,
     critic: CriticCache,
     actor_grads: Vec<f32>,
-    body_grads: Vec<f32>,
-    head_grads: Vec<f32>,
+    /// Body then head gradients of each critic.
+    critic_grads: Vec<[Vec<f32>; 2]>,
     next_actions: Vec<f32>,
+    next_q: Vec<f32>,
+    targets: Vec<f32>,
     actions: Vec<f32>,
     d_actions: Vec<f32>,
     loss: f32,
 }
 
-/// DDPG's four networks.
+/// The actor, one or two critics, and their targets.
 #[derive(Debug, Clone)]
 struct Networks {
     actor: Mlp<f32>,
     actor_target: Mlp<f32>,
-    critic: Critic,
-    critic_target: Critic,
+    critics: Vec<Critic>,
+    critic_targets: Vec<Critic>,
 }
 
 /// What a shard reads: the networks and the step's constants.
@@ -170,6 +208,8 @@ struct Nets<'a> {
     gamma: f32,
     /// `1 / batch`: every shard scales by the whole batch, so shard gradients simply add.
     scale: f32,
+    /// Batch x action noise added to the target actions (TD3), empty for none.
+    target_noise: &'a [f32],
 }
 
 /// Rows `r` of a row-major array of `width` columns.
@@ -178,7 +218,7 @@ fn rows<'a>(v: &'a [f32], width: usize, r: &Range<usize>) -> &'a [f32] {
 }
 
 impl Shard {
-    /// The critic's loss and gradients on rows `r`.
+    /// The critics' loss and gradients on rows `r`.
     fn critic_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
         let (od, ad) = (
             nets.net.actor.observation_dim(),
@@ -186,7 +226,7 @@ impl Shard {
         );
         let (obs, next_obs) = (rows(&b.obs, od, r), rows(&b.next_obs, od, r));
         let (phases, next_phases) = (&b.phases[r.clone()], &b.next_phases[r.clone()]);
-        // Targets: y = r + gamma (1 - done) Q'(s', mu'(s')).
+        // Targets: y = r + gamma (1 - done) min_j Q'_j(s', mu'(s') [+ clipped noise]).
         self.next_actions.clear();
         self.next_actions
             .extend_from_slice(nets.net.actor_target.forward(
@@ -196,55 +236,79 @@ impl Shard {
                 &mut self.actor,
                 Par::Seq,
             )?);
-        let next_q = nets.net.critic_target.forward(
-            next_obs,
-            &self.next_actions,
-            next_phases,
-            &mut self.critic,
-            Par::Seq,
-        )?;
-        let y: Vec<f32> = r
-            .clone()
-            .zip(next_q)
-            .map(|(i, q)| b.rewards[i] + nets.gamma * (1.0 - b.done[i]) * q)
-            .collect();
-        // Critic: minimise mean (Q(s, a) - y)^2.
-        let q = nets.net.critic.forward(
-            obs,
-            rows(&b.actions, ad, r),
-            phases,
-            &mut self.critic,
-            Par::Seq,
-        )?;
-        self.loss = q
-            .iter()
-            .zip(&y)
-            .map(|(q, y)| (q - y) * (q - y))
-            .sum::<f32>()
-            * nets.scale;
-        let d_q: Vec<f32> = q
-            .iter()
-            .zip(&y)
-            .map(|(q, y)| 2.0 * (q - y) * nets.scale)
-            .collect();
-        self.body_grads.clear();
-        self.body_grads
-            .resize(nets.net.critic.body.params().len(), 0.0);
-        self.head_grads.clear();
-        self.head_grads
-            .resize(nets.net.critic.head.params().len(), 0.0);
-        let grads = Some((
-            self.body_grads.as_mut_slice(),
-            self.head_grads.as_mut_slice(),
-        ));
-        nets.net
-            .critic
-            .backward(&mut self.critic, &d_q, grads, None, Par::Seq);
+        if !nets.target_noise.is_empty() {
+            for (a, n) in self
+                .next_actions
+                .iter_mut()
+                .zip(rows(nets.target_noise, ad, r))
+            {
+                *a = (*a + n).clamp(-1.0, 1.0);
+            }
+        }
+        self.next_q.clear();
+        for (j, target) in nets.net.critic_targets.iter().enumerate() {
+            let q = target.forward(
+                next_obs,
+                &self.next_actions,
+                next_phases,
+                &mut self.critic,
+                Par::Seq,
+            )?;
+            if j == 0 {
+                self.next_q.extend_from_slice(q);
+            } else {
+                for (m, &q) in self.next_q.iter_mut().zip(q) {
+                    *m = m.min(q);
+                }
+            }
+        }
+        self.targets.clear();
+        self.targets.extend(
+            r.clone()
+                .zip(&self.next_q)
+                .map(|(i, q)| b.rewards[i] + nets.gamma * (1.0 - b.done[i]) * q),
+        );
+        // Each critic: minimise mean (Q(s, a) - y)^2.
+        self.loss = 0.0;
+        self.critic_grads
+            .resize_with(nets.net.critics.len(), Default::default);
+        for (critic, grads) in nets.net.critics.iter().zip(&mut self.critic_grads) {
+            let q = critic.forward(
+                obs,
+                rows(&b.actions, ad, r),
+                phases,
+                &mut self.critic,
+                Par::Seq,
+            )?;
+            self.loss += q
+                .iter()
+                .zip(&self.targets)
+                .map(|(q, y)| (q - y) * (q - y))
+                .sum::<f32>()
+                * nets.scale;
+            let d_q: Vec<f32> = q
+                .iter()
+                .zip(&self.targets)
+                .map(|(q, y)| 2.0 * (q - y) * nets.scale)
+                .collect();
+            let [body, head] = grads;
+            body.clear();
+            body.resize(critic.body.params().len(), 0.0);
+            head.clear();
+            head.resize(critic.head.params().len(), 0.0);
+            critic.backward(
+                &mut self.critic,
+                &d_q,
+                Some((body.as_mut_slice(), head.as_mut_slice())),
+                None,
+                Par::Seq,
+            );
+        }
         Ok(())
     }
 
-    /// The actor's gradients on rows `r`: ascend Q(s, mu(s)); only the action gradient flows
-    /// back from the critic.
+    /// The actor's gradients on rows `r`: ascend Q_1(s, mu(s)); only the action gradient flows
+    /// back from the (first) critic.
     fn actor_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
         let od = nets.net.actor.observation_dim();
         let (obs, phases) = (rows(&b.obs, od, r), &b.phases[r.clone()]);
@@ -256,11 +320,10 @@ impl Shard {
             &mut self.actor,
             Par::Seq,
         )?);
-        nets.net
-            .critic
-            .forward(obs, &self.actions, phases, &mut self.critic, Par::Seq)?;
+        let critic = &nets.net.critics[0];
+        critic.forward(obs, &self.actions, phases, &mut self.critic, Par::Seq)?;
         let d_q = vec![-nets.scale; r.len()];
-        nets.net.critic.backward(
+        critic.backward(
             &mut self.critic,
             &d_q,
             None,
@@ -300,7 +363,7 @@ fn each_shard(
 
 /// Adds every shard's `field` into the first shard's, in shard order (so the sum is the same on
 /// every run with this shard count).
-fn reduce(shards: &mut [Shard], field: fn(&mut Shard) -> &mut Vec<f32>) {
+fn reduce(shards: &mut [Shard], field: impl Fn(&mut Shard) -> &mut Vec<f32>) {
     if let Some((first, rest)) = shards.split_first_mut() {
         let total = field(first);
         for s in rest {
@@ -311,7 +374,7 @@ fn reduce(shards: &mut [Shard], field: fn(&mut Shard) -> &mut Vec<f32>) {
     }
 }
 
-/// DDPG's four networks and their optimisers.
+/// DDPG's (or TD3's) networks and their optimisers.
 ///
 /// An update with `Par::Rayon(t)` splits the batch into `t` shards that run their forward and
 /// backward passes on separate threads (each with single-threaded GEMMs: faer's own parallel
@@ -323,9 +386,11 @@ pub struct Ddpg {
     pub config: DdpgConfig,
     net: Networks,
     actor_opt: Adam<f32>,
-    critic_body_opt: Adam<f32>,
-    critic_head_opt: Adam<f32>,
+    /// Body and head optimisers of each critic.
+    critic_opts: Vec<[Adam<f32>; 2]>,
     shards: Vec<Shard>,
+    target_noise: Vec<f32>,
+    updates: u64,
 }
 
 /// `target += tau (online - target)`, elementwise (so splitting it over threads changes nothing).
@@ -369,58 +434,131 @@ impl Ddpg {
             &[Activation::Relu, Activation::Relu, Activation::Tanh],
             rng,
         )?;
-        let critic = Critic::new(variant, obs, act, config.hidden, rng)?;
-        Ok(Ddpg {
-            actor_opt: Adam::new(actor.params().len(), config.actor_lr),
-            critic_body_opt: Adam::new(critic.body.params().len(), config.critic_lr),
-            critic_head_opt: Adam::new(critic.head.params().len(), config.critic_lr),
+        let critics = (0..if config.twin_critics { 2 } else { 1 })
+            .map(|_| Critic::new(variant, obs, act, config.hidden, rng))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self::assemble(actor, critics, config))
+    }
+
+    /// Targets equal to the online networks, fresh optimisers (flushing subnormal moments:
+    /// see [`Adam::flush_subnormals`]).
+    fn assemble(actor: Mlp<f32>, critics: Vec<Critic>, config: DdpgConfig) -> Self {
+        let adam = |len, lr| {
+            let mut a = Adam::new(len, lr);
+            a.flush_subnormals = true;
+            a
+        };
+        Ddpg {
+            actor_opt: adam(actor.params().len(), config.actor_lr),
+            critic_opts: critics
+                .iter()
+                .map(|c| {
+                    [
+                        adam(c.body.params().len(), config.critic_lr),
+                        adam(c.head.params().len(), config.critic_lr),
+                    ]
+                })
+                .collect(),
             net: Networks {
                 actor_target: actor.clone(),
-                critic_target: critic.clone(),
+                critic_targets: critics.clone(),
                 actor,
-                critic,
+                critics,
             },
             config,
             shards: Vec::new(),
-        })
+            target_noise: Vec::new(),
+            updates: 0,
+        }
     }
 
-    /// The actor, for export.
+    /// The fine-tuning start (the paper's FT protocol): this plain agent's weights copied into
+    /// every one of `control_points` control points of a `phase` agent, online and target
+    /// networks alike, with fresh optimisers at `config`'s learning rates. Since the spline's
+    /// weights sum to one, the new networks compute the plain ones at every phase.
+    pub fn to_phase(&self, control_points: u16, config: DdpgConfig) -> Result<Self> {
+        let variant = Variant::Functioned { control_points };
+        let critic = |c: &Critic| -> Result<Critic> {
+            Ok(Critic {
+                body: c.body.replicated(variant)?,
+                head: c.head.replicated(variant)?,
+            })
+        };
+        let mut d = Self::assemble(
+            self.net.actor.replicated(variant)?,
+            self.net.critics.iter().map(critic).collect::<Result<_>>()?,
+            config,
+        );
+        d.net.actor_target = self.net.actor_target.replicated(variant)?;
+        d.net.critic_targets = self
+            .net
+            .critic_targets
+            .iter()
+            .map(critic)
+            .collect::<Result<_>>()?;
+        Ok(d)
+    }
+
+    /// The actor, for acting and export.
     pub fn actor(&self) -> &Mlp<f32> {
         &self.net.actor
     }
 
-    /// One learning step on `batch`; returns the critic's mean squared TD error before the step.
-    pub fn update(&mut self, batch: &Batch, par: Par) -> Result<f32> {
+    /// The first critic's value of `(obs, action)` pairs at `phases` (for tests and diagnostics).
+    pub fn q_values(&self, obs: &[f32], actions: &[f32], phases: &[f32]) -> Result<Vec<f32>> {
+        let mut cache = CriticCache::default();
+        Ok(self.net.critics[0]
+            .forward(obs, actions, phases, &mut cache, Par::Seq)?
+            .to_vec())
+    }
+
+    /// One learning step on `batch`; returns the critics' summed mean squared TD error before
+    /// the step. `rng` draws TD3's target noise (DDPG draws nothing).
+    pub fn update(&mut self, batch: &Batch, rng: &mut Xoshiro256PlusPlus, par: Par) -> Result<f32> {
         let n = batch.len();
         let threads = threads_of(par).clamp(1, n.max(1));
         self.shards.resize_with(threads, Shard::default);
         let (gamma, scale) = (self.config.gamma, 1.0 / n as f32);
+        self.target_noise.clear();
+        if self.config.target_noise > 0.0 {
+            let (sd, clip) = (self.config.target_noise, self.config.target_noise_clip);
+            let width = n * self.net.actor.output_dim();
+            self.target_noise
+                .extend((0..width).map(|_| (sd * standard_normal(rng)).clamp(-clip, clip)));
+        }
         let nets = Nets {
             net: &self.net,
             gamma,
             scale,
+            target_noise: &self.target_noise,
         };
         each_shard(&mut self.shards, n, |s, r| s.critic_step(&nets, batch, r))?;
         let loss = self.shards.iter().map(|s| s.loss).sum();
-        reduce(&mut self.shards, |s| &mut s.body_grads);
-        reduce(&mut self.shards, |s| &mut s.head_grads);
-        let first = &self.shards[0];
-        self.critic_body_opt.step(
-            self.net.critic.body.params_mut(),
-            &first.body_grads,
-            threads,
-        );
-        self.critic_head_opt.step(
-            self.net.critic.head.params_mut(),
-            &first.head_grads,
-            threads,
-        );
+        for (j, [body_opt, head_opt]) in self.critic_opts.iter_mut().enumerate() {
+            for (part, opt) in [body_opt, head_opt].into_iter().enumerate() {
+                reduce(&mut self.shards, |s| &mut s.critic_grads[j][part]);
+                let critic = &mut self.net.critics[j];
+                let params = if part == 0 {
+                    critic.body.params_mut()
+                } else {
+                    critic.head.params_mut()
+                };
+                opt.step(params, &self.shards[0].critic_grads[j][part], threads);
+            }
+        }
+        self.updates += 1;
+        if !self
+            .updates
+            .is_multiple_of(u64::from(self.config.policy_delay.max(1)))
+        {
+            return Ok(loss);
+        }
 
         let nets = Nets {
             net: &self.net,
             gamma,
             scale,
+            target_noise: &[],
         };
         each_shard(&mut self.shards, n, |s, r| s.actor_step(&nets, batch, r))?;
         reduce(&mut self.shards, |s| &mut s.actor_grads);
@@ -431,24 +569,17 @@ impl Ddpg {
         );
 
         let tau = self.config.tau;
+        let net = &mut self.net;
         soft_update(
-            self.net.actor_target.params_mut(),
-            self.net.actor.params(),
+            net.actor_target.params_mut(),
+            net.actor.params(),
             tau,
             threads,
         );
-        soft_update(
-            self.net.critic_target.body.params_mut(),
-            self.net.critic.body.params(),
-            tau,
-            threads,
-        );
-        soft_update(
-            self.net.critic_target.head.params_mut(),
-            self.net.critic.head.params(),
-            tau,
-            threads,
-        );
+        for (target, online) in net.critic_targets.iter_mut().zip(&net.critics) {
+            soft_update(target.body.params_mut(), online.body.params(), tau, threads);
+            soft_update(target.head.params_mut(), online.head.params(), tau, threads);
+        }
         Ok(loss)
     }
 }
@@ -488,10 +619,10 @@ mod tests {
                 };
                 let mut d = Ddpg::new(variant, 3, 2, config, &mut rng).unwrap();
                 let b = batch(32);
-                let first = d.update(&b, par).unwrap();
+                let first = d.update(&b, &mut rng, par).unwrap();
                 let mut last = first;
                 for _ in 0..300 {
-                    last = d.update(&b, par).unwrap();
+                    last = d.update(&b, &mut rng, par).unwrap();
                 }
                 assert!(
                     last < 0.1 * first,
@@ -558,7 +689,7 @@ mod tests {
             .unwrap();
             let b = batch(16);
             for _ in 0..20 {
-                d.update(&b, par).unwrap();
+                d.update(&b, &mut rng, par).unwrap();
             }
             d.actor().params().to_vec()
         };

@@ -148,6 +148,16 @@ impl ReplayBuffer {
         self.len = (self.len + 1).min(self.capacity);
     }
 
+    /// Recomputes every held transition's two phases from its observations (the fine-tuning
+    /// switch, once a phase estimator exists for data gathered without one).
+    pub fn relabel_phases(&mut self, mut phase_of: impl FnMut(&[f32]) -> f32) {
+        let d = self.obs_dim;
+        for i in 0..self.len {
+            self.phases[i] = phase_of(&self.obs[i * d..(i + 1) * d]);
+            self.next_phases[i] = phase_of(&self.next_obs[i * d..(i + 1) * d]);
+        }
+    }
+
     /// Fills `out` with `n` transitions drawn uniformly with replacement (nothing if empty).
     pub fn sample(&self, rng: &mut impl Rng, n: usize, out: &mut Batch) {
         let (d, a) = (self.obs_dim, self.action_dim);

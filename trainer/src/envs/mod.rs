@@ -1,12 +1,14 @@
-//! Environments: the two cyclic grid worlds of the paper (and, later, the MuJoCo tasks), behind
-//! one trait. Actions are the runtime's [`Action`], so what a policy returns is what a step takes.
+//! Environments: the two cyclic grid worlds of the paper and Gymnasium's MuJoCo Hopper and
+//! Walker2d, behind one trait. Actions are the runtime's [`Action`], so what a policy returns is what a step takes.
 
 mod grid;
+mod mujoco;
 mod stack;
 
 pub use grid::{
     EVAL_START, FlyingWithWind, FreewayOnRamp, FreewaySetting, GridConfig, Move, WindConfig,
 };
+pub use mujoco::{Body, ExactStep, Locomotion, MAX_STEPS};
 pub use phaserl_runtime::Action;
 pub use stack::FrameStack;
 

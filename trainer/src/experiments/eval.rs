@@ -63,7 +63,9 @@ pub struct EvalStats {
 }
 
 /// Runs `episodes` episodes of `env`, acting greedily with `policy` through the runtime, or
-/// uniformly at random (seeded by `seed`) without one.
+/// uniformly at random (seeded by `seed`) without one. A policy that carries a phase estimator
+/// computes its own phase from each observation, as a device does (reset at every episode's
+/// start); any other reads the environment's.
 pub fn evaluate<E: Environment>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
@@ -84,11 +86,7 @@ pub fn evaluate_recorded<E: Environment>(
     if episodes == 0 {
         return Err(Error::Usage("evaluate at least one episode".into()));
     }
-    let ActionSpace::Discrete(actions) = env.action_space() else {
-        return Err(Error::Usage(
-            "continuous evaluation arrives with the MuJoCo tasks".into(),
-        ));
-    };
+    let space = env.action_space();
     if let Some(p) = policy {
         let want = p.network().observation_dim();
         if want != env.observation_dim() {
@@ -98,9 +96,11 @@ pub fn evaluate_recorded<E: Environment>(
             )));
         }
     }
+    let mut estimator = policy.map(Policy::estimator).transpose()?.flatten();
     let mut ws = Box::new(Workspace::<EVAL_CAPACITY>::new());
     let mut state = RecurrentState::<EVAL_HIDDEN>::new();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut random_action = Vec::new();
     env.reset(Some(seed));
     let (mut steps, mut returns) = (Vec::with_capacity(episodes), Vec::with_capacity(episodes));
     for e in 0..episodes {
@@ -109,9 +109,16 @@ pub fn evaluate_recorded<E: Environment>(
         }
         // A recurrent policy starts every episode from a zero state, as after a device's reset.
         state.reset();
+        if let Some(est) = &mut estimator {
+            est.reset();
+        }
         let (mut n, mut ret) = (0u32, 0.0f64);
         loop {
-            let (obs, phase) = (env.observation(), env.phase());
+            let obs = env.observation();
+            let phase = match &mut estimator {
+                Some(est) => est.phase(obs)?,
+                None => env.phase(),
+            };
             let decision = match policy {
                 Some(p) => Some(p.step(&mut *ws, &mut state, obs, phase)?),
                 None => None,
@@ -119,18 +126,29 @@ pub fn evaluate_recorded<E: Environment>(
             if let (Some(log), Some(d)) = (log.as_deref_mut(), &decision) {
                 log.push(n == 0, obs, phase, d)?;
             }
-            let a = match decision {
-                Some(d) => match d.action {
-                    Action::Discrete(a) => a,
-                    Action::Continuous(_) => {
-                        return Err(Error::Usage(
-                            "a continuous policy on a discrete task".into(),
-                        ));
-                    }
-                },
-                None => rng.random_range(0..actions),
+            let action = match (decision, &space) {
+                (Some(d), ActionSpace::Discrete(_)) if matches!(d.action, Action::Discrete(_)) => {
+                    d.action
+                }
+                (Some(d), ActionSpace::Continuous { low, .. }) if matches!(d.action, Action::Continuous(a) if a.len() == low.len()) => {
+                    d.action
+                }
+                (Some(_), _) => {
+                    return Err(Error::Usage(
+                        "the policy's actions do not fit the task's action space".into(),
+                    ));
+                }
+                (None, ActionSpace::Discrete(actions)) => {
+                    Action::Discrete(rng.random_range(0..*actions))
+                }
+                (None, ActionSpace::Continuous { low, high }) => {
+                    random_action.clear();
+                    random_action
+                        .extend(low.iter().zip(high).map(|(&l, &h)| rng.random_range(l..=h)));
+                    Action::Continuous(&random_action)
+                }
             };
-            let s = env.step(Action::Discrete(a));
+            let s = env.step(action);
             n += 1;
             ret += f64::from(s.reward);
             if s.terminated || s.truncated {

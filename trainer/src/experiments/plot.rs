@@ -66,12 +66,107 @@ pub fn curve(seeds: &[Vec<f64>]) -> Curve {
 
 /// Draws `curves` (a label and the per-seed episode returns) into a PNG at `path`, atomically.
 pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>>)]) -> Result<()> {
+    let data: Vec<(&str, Series)> = curves
+        .iter()
+        .map(|(l, s)| {
+            let (mean, band) = curve(s);
+            let x = (0..mean.len()).map(|i| i as f64).collect();
+            (l.as_str(), Series { x, mean, band })
+        })
+        .collect();
+    let y = format!("mean return, previous {WINDOW} episodes");
+    draw(path, title, ("training episode", &y), &data)
+}
+
+/// One seed's training episodes as `(env_step at its end, return)`.
+pub type StepCurve = Vec<(u64, f64)>;
+
+/// Points of a curve over environment steps.
+pub const STEP_BINS: usize = 50;
+
+/// Draws `curves` (a label and, per seed, every training episode's `(env_step at its end,
+/// return)`) over `total` environment steps: each seed's mean return of the episodes that ended
+/// in each of [`STEP_BINS`] equal step ranges (a range without one repeats the previous value),
+/// then the seed-mean and the lowest-to-highest band. Variants with different episode lengths
+/// compare at equal experience this way.
+pub fn step_curves(
+    path: &Path,
+    title: &str,
+    total: u64,
+    curves: &[(String, Vec<StepCurve>)],
+) -> Result<()> {
+    let width = total.max(1) as f64 / STEP_BINS as f64;
+    let binned = |episodes: &StepCurve| -> Vec<f64> {
+        let mut sums = vec![(0.0, 0usize); STEP_BINS];
+        for &(step, ret) in episodes {
+            let b = ((step.saturating_sub(1)) as f64 / width) as usize;
+            let slot = &mut sums[b.min(STEP_BINS - 1)];
+            slot.0 += ret;
+            slot.1 += 1;
+        }
+        let mut last = f64::NAN;
+        sums.iter()
+            .map(|&(s, n)| {
+                if n > 0 {
+                    last = s / n as f64;
+                }
+                last
+            })
+            .collect()
+    };
+    let data: Vec<(&str, Series)> = curves
+        .iter()
+        .map(|(label, seeds)| {
+            let per_seed: Vec<Vec<f64>> = seeds.iter().map(binned).collect();
+            let mut series = Series::default();
+            for i in 0..STEP_BINS {
+                let values: Vec<f64> = per_seed
+                    .iter()
+                    .map(|s| s[i])
+                    .filter(|v| v.is_finite())
+                    .collect();
+                if values.is_empty() {
+                    continue;
+                }
+                series.x.push((i + 1) as f64 * width);
+                series
+                    .mean
+                    .push(values.iter().sum::<f64>() / values.len() as f64);
+                series.band.push(
+                    values
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                            (lo.min(v), hi.max(v))
+                        }),
+                );
+            }
+            (label.as_str(), series)
+        })
+        .collect();
+    let y = format!(
+        "mean return of the episodes ending in each {} steps",
+        width.round()
+    );
+    draw(path, title, ("environment step", &y), &data)
+}
+
+/// One drawn curve: x positions, the seed-mean and its band.
+#[derive(Debug, Default)]
+struct Series {
+    x: Vec<f64>,
+    mean: Vec<f64>,
+    band: Vec<(f64, f64)>,
+}
+
+fn draw(path: &Path, title: &str, axes: (&str, &str), data: &[(&str, Series)]) -> Result<()> {
     register_font()?;
-    let data: Vec<(&str, Curve)> = curves.iter().map(|(l, s)| (l.as_str(), curve(s))).collect();
-    let x_max = data.iter().map(|d| d.1.0.len()).max().unwrap_or(1).max(2) as f64;
+    let x_max = data
+        .iter()
+        .flat_map(|d| d.1.x.last())
+        .fold(1.0f64, |m, &x| m.max(x));
     let (lo, hi) = data
         .iter()
-        .flat_map(|d| d.1.1.iter())
+        .flat_map(|d| d.1.band.iter())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(l, h)| {
             (a.min(l), b.max(h))
         });
@@ -96,8 +191,8 @@ pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>
             .build_cartesian_2d(0.0..x_max, lo..hi)?;
         chart
             .configure_mesh()
-            .x_desc("training episode")
-            .y_desc(format!("mean return, previous {WINDOW} episodes"))
+            .x_desc(axes.0)
+            .y_desc(axes.1)
             .draw()?;
         let palette = [
             RGBColor(31, 119, 180),
@@ -105,13 +200,14 @@ pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>
             RGBColor(148, 103, 189),
             RGBColor(214, 39, 40),
         ];
-        for (i, (label, (mean, band))) in data.iter().enumerate() {
+        for (i, (label, series)) in data.iter().enumerate() {
             let color = palette[i % palette.len()];
-            let upper = band.iter().enumerate().map(|(x, b)| (x as f64, b.1));
-            let lower: Vec<(f64, f64)> = band
+            let upper = series.x.iter().zip(&series.band).map(|(&x, b)| (x, b.1));
+            let lower: Vec<(f64, f64)> = series
+                .x
                 .iter()
-                .enumerate()
-                .map(|(x, b)| (x as f64, b.0))
+                .zip(&series.band)
+                .map(|(&x, b)| (x, b.0))
                 .rev()
                 .collect();
             chart.draw_series(std::iter::once(Polygon::new(
@@ -120,7 +216,7 @@ pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>
             )))?;
             chart
                 .draw_series(LineSeries::new(
-                    mean.iter().enumerate().map(|(x, &y)| (x as f64, y)),
+                    series.x.iter().copied().zip(series.mean.iter().copied()),
                     color.stroke_width(2),
                 ))?
                 .label(*label)

@@ -32,6 +32,12 @@ pub enum EnvSpec {
         /// Wind directions `k`.
         directions: u32,
     },
+    /// A MuJoCo body (`hopper-v5`, `walker2d-v5`), without a phase estimator: policies that
+    /// read the phase carry their own.
+    Locomotion {
+        /// Which body.
+        body: crate::envs::Body,
+    },
 }
 
 impl EnvSpec {
@@ -40,11 +46,12 @@ impl EnvSpec {
         match self {
             EnvSpec::Freeway { setting } => format!("freeway:{setting}"),
             EnvSpec::Wind { p_wind, directions } => format!("wind:{p_wind}:k{directions}"),
+            EnvSpec::Locomotion { body } => body.name().into(),
         }
     }
 
     /// The environment, starting episodes at `start` (random free cells when `None`), seeded by
-    /// `seed`, with `frames` stacked observations.
+    /// `seed`, with `frames` stacked observations (the grid worlds; a body takes neither).
     pub fn build(
         &self,
         start: Option<(i32, i32)>,
@@ -68,6 +75,9 @@ impl EnvSpec {
                     ..WindConfig::default()
                 },
             )?),
+            EnvSpec::Locomotion { body } => {
+                return Ok(Box::new(crate::envs::Locomotion::new(*body, seed, None)?));
+            }
         };
         Ok(if frames > 1 {
             Box::new(FrameStack::new(env, frames))

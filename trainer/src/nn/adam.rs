@@ -13,6 +13,16 @@ pub struct Adam<T> {
     pub beta2: f64,
     /// Denominator guard.
     pub eps: f64,
+    /// Keeps every value the step computes out of the subnormal range, where x86 arithmetic
+    /// takes a microcode assist about a hundred times slower than a normal operation:
+    /// gradients below `1e-15` in magnitude count as zero (so `g^2` stays normal) and moments
+    /// below `1e-30` are set to zero (so their decay does too). A parameter whose gradient stays
+    /// zero (a dead ReLU's) otherwise has its first moment decay by `beta1` every step into
+    /// that range: in DDPG's 250,000-parameter networks that made Adam slower than the GEMMs.
+    /// Off unless asked for, so DQN's and DRQN's runs keep their bits (and their checkpoints
+    /// their layout).
+    #[serde(skip)]
+    pub flush_subnormals: bool,
     m: Vec<T>,
     v: Vec<T>,
     t: u64,
@@ -26,6 +36,7 @@ impl<T: Scalar> Adam<T> {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            flush_subnormals: false,
             m: vec![T::from_f32(0.0); len],
             v: vec![T::from_f32(0.0); len],
             t: 0,
@@ -51,6 +62,7 @@ impl<T: Scalar> Adam<T> {
             step: T::from_f64(self.lr / (1.0 - self.beta1.powi(t))),
             v_scale: T::from_f64(1.0 / (1.0 - self.beta2.powi(t))),
             eps: T::from_f64(self.eps),
+            flush: self.flush_subnormals,
         };
         if threads <= 1 {
             c.apply(params, grads, &mut self.m, &mut self.v);
@@ -79,14 +91,41 @@ struct AdamStep<T> {
     step: T,
     v_scale: T,
     eps: T,
+    flush: bool,
 }
 
 impl<T: Scalar> AdamStep<T> {
+    // Indexed loops over slices cut to one length: LLVM vectorises these (it left the zipped
+    // iterators scalar, sqrt and division one float at a time).
     fn apply(&self, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
-        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-            *m = self.b1 * *m + self.one_b1 * g;
-            *v = self.b2 * *v + self.one_b2 * g * g;
-            *p -= self.step * *m / ((*v * self.v_scale).sqrt() + self.eps);
+        let n = params.len().min(grads.len()).min(m.len()).min(v.len());
+        let (params, grads, m, v) = (&mut params[..n], &grads[..n], &mut m[..n], &mut v[..n]);
+        if self.flush {
+            let zero = T::from_f32(0.0);
+            let (tiny_g, tiny_m) = (T::from_f32(1e-15), T::from_f32(1e-30));
+            for i in 0..n {
+                let g = if grads[i].abs() < tiny_g {
+                    zero
+                } else {
+                    grads[i]
+                };
+                let m1 = self.b1 * m[i] + self.one_b1 * g;
+                let v1 = self.b2 * v[i] + self.one_b2 * g * g;
+                let m1 = if m1.abs() < tiny_m { zero } else { m1 };
+                let v1 = if v1 < tiny_m { zero } else { v1 };
+                m[i] = m1;
+                v[i] = v1;
+                params[i] -= self.step * m1 / ((v1 * self.v_scale).sqrt() + self.eps);
+            }
+            return;
+        }
+        for i in 0..n {
+            let g = grads[i];
+            let m1 = self.b1 * m[i] + self.one_b1 * g;
+            let v1 = self.b2 * v[i] + self.one_b2 * g * g;
+            m[i] = m1;
+            v[i] = v1;
+            params[i] -= self.step * m1 / ((v1 * self.v_scale).sqrt() + self.eps);
         }
     }
 }

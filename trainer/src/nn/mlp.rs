@@ -115,6 +115,43 @@ impl<T: Scalar> Mlp<T> {
         }
     }
 
+    /// This plain network as a `variant` (phase-functioned) one whose every control point holds
+    /// these weights: as the spline's weights sum to one, it computes this network at every
+    /// phase. The start of fine-tuning.
+    pub fn replicated(&self, variant: Variant) -> Result<Self, crate::Error> {
+        if self.variant != Variant::NoPhase || !matches!(variant, Variant::Functioned { .. }) {
+            return Err(crate::Error::Usage(format!(
+                "only a plain (np) network replicates into a phase one, not {} into {}",
+                self.variant.name(),
+                variant.name()
+            )));
+        }
+        let k = variant.control_points();
+        let mut params = Vec::with_capacity(self.params.len() * k);
+        let mut layers = Vec::with_capacity(self.layers.len());
+        let mut at = 0;
+        for l in &self.layers {
+            let (w, b) = self.params[at..at + l.param_len()].split_at(l.weight_len());
+            for part in [w, b] {
+                for _ in 0..k {
+                    params.extend_from_slice(part);
+                }
+            }
+            at += l.param_len();
+            layers.push(DenseShape {
+                control_points: k,
+                ..*l
+            });
+        }
+        Ok(Mlp {
+            variant,
+            observation_dim: self.observation_dim,
+            norm: self.norm.clone(),
+            layers,
+            params,
+        })
+    }
+
     /// How the phase enters the network.
     pub fn variant(&self) -> Variant {
         self.variant

@@ -12,6 +12,10 @@ pub trait Scalar: faer::traits::RealField + Copy + Default + Send + Sync + 'stat
     fn tanh(self) -> Self;
     /// The square root.
     fn sqrt(self) -> Self;
+    /// The smallest positive normal value.
+    fn min_positive() -> Self;
+    /// The absolute value.
+    fn abs(self) -> Self;
 }
 
 impl Scalar for f32 {
@@ -33,6 +37,12 @@ impl Scalar for f32 {
     fn sqrt(self) -> Self {
         self.sqrt()
     }
+    fn min_positive() -> Self {
+        Self::MIN_POSITIVE
+    }
+    fn abs(self) -> Self {
+        self.abs()
+    }
 }
 
 impl Scalar for f64 {
@@ -53,5 +63,11 @@ impl Scalar for f64 {
     }
     fn sqrt(self) -> Self {
         self.sqrt()
+    }
+    fn min_positive() -> Self {
+        Self::MIN_POSITIVE
+    }
+    fn abs(self) -> Self {
+        self.abs()
     }
 }

@@ -1,0 +1,1 @@
+include!("trainer/build.rs");
