@@ -1069,8 +1069,7 @@ fn act(a: ActArgs) -> Result<()> {
 fn train(a: TrainArgs) -> Result<()> {
     use crate::algos::dqn::DqnConfig;
     use crate::experiments::run::{self, RunSpec};
-    let continuous = matches!(a.algo, AlgoArg::Ddpg | AlgoArg::Td3);
-    if continuous || a.task.env.body().is_some() {
+    if a.task.env.body().is_some() {
         return train_locomotion(a);
     }
     let ac = &a.actor_critic;
@@ -1090,7 +1089,7 @@ fn train(a: TrainArgs) -> Result<()> {
     let (mut dqn, recurrent, frames) = match a.algo {
         AlgoArg::Dqn => (DqnConfig::default(), None, 3),
         AlgoArg::Drqn => (DqnConfig::drqn(), Some(a.dqn.sequence()), 1),
-        AlgoArg::Ddpg | AlgoArg::Td3 => unreachable!("handled above"),
+        AlgoArg::Ddpg | AlgoArg::Td3 => return train_locomotion(a),
     };
     if recurrent.is_none() && (a.dqn.sequence_length.is_some() || a.dqn.burn_in.is_some()) {
         return Err(Error::Usage(
@@ -1109,42 +1108,26 @@ fn train(a: TrainArgs) -> Result<()> {
         recurrent,
         frames,
     };
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(spec.dqn.steps)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
-            .map_err(|e| Error::Usage(e.to_string()))?,
-    );
-    let mut recent = std::collections::VecDeque::new();
+    let (bar, on_episode) = training_progress(spec.dqn.steps, a.quiet, 100)?;
     let ck = run::Checkpointing {
         dir: &a.out,
         every: a.checkpoint_every,
         resume: a.resume,
     };
-    let out = run::train_checkpointed(&spec, Some(ck), |e| {
-        recent.push_back(e.ret);
-        if recent.len() > 100 {
-            recent.pop_front();
-        }
-        bar.set_position(e.env_step);
-        let mean = recent.iter().sum::<f32>() / recent.len() as f32;
-        bar.set_message(format!(
-            "{} episodes, mean return (last 100) {mean:.1}",
-            e.index + 1
-        ));
-    })?;
+    let out = run::train_checkpointed(&spec, Some(ck), on_episode)?;
     bar.finish();
     run::write(&a.out, &out)?;
-    println!(
-        "wrote {} ({} episodes) and {}",
-        a.out.join("log.csv").display(),
-        out.episodes.len(),
-        a.out.join("policy.phrl").display()
-    );
+    print_wrote(&a.out, out.episodes.len());
     Ok(())
+}
+
+/// What `train` leaves in its folder.
+fn print_wrote(out: &std::path::Path, episodes: usize) {
+    println!(
+        "wrote {} ({episodes} episodes) and {}",
+        out.join("log.csv").display(),
+        out.join("policy.phrl").display()
+    );
 }
 
 /// Comma-separated f64s (exact: the digits round-trip).
@@ -1218,6 +1201,42 @@ fn rollout(a: RolloutArgs) -> Result<()> {
         })?;
     }
     Ok(())
+}
+
+/// A training progress bar over `total` steps (hidden with `--quiet`) and the callback that
+/// moves it after every episode, showing the mean return of the last `window` episodes.
+fn training_progress(
+    total: u64,
+    quiet: bool,
+    window: usize,
+) -> Result<(
+    indicatif::ProgressBar,
+    impl FnMut(&crate::algos::dqn::EpisodeRecord),
+)> {
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
+            .map_err(|e| Error::Usage(e.to_string()))?,
+    );
+    let shown = bar.clone();
+    let mut recent = std::collections::VecDeque::new();
+    let on_episode = move |e: &crate::algos::dqn::EpisodeRecord| {
+        recent.push_back(e.ret);
+        if recent.len() > window {
+            recent.pop_front();
+        }
+        shown.set_position(e.env_step);
+        let mean = recent.iter().sum::<f32>() / recent.len() as f32;
+        shown.set_message(format!(
+            "{} episodes, mean return (last {window}) {mean:.1}",
+            e.index + 1
+        ));
+    };
+    Ok((bar, on_episode))
 }
 
 /// `train` for DDPG and TD3 on the MuJoCo tasks.
@@ -1302,28 +1321,8 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
         threads: ac.threads,
     };
     let total = protocol.total_steps(spec.short_steps);
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(total)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
-            .map_err(|e| Error::Usage(e.to_string()))?,
-    );
-    let mut recent = std::collections::VecDeque::new();
-    let out = locomotion::train(&spec, |e| {
-        recent.push_back(e.ret);
-        if recent.len() > 20 {
-            recent.pop_front();
-        }
-        bar.set_position(e.env_step);
-        let mean = recent.iter().sum::<f32>() / recent.len() as f32;
-        bar.set_message(format!(
-            "{} episodes, mean return (last 20) {mean:.1}",
-            e.index + 1
-        ));
-    })?;
+    let (bar, on_episode) = training_progress(total, a.quiet, 20)?;
+    let out = locomotion::train(&spec, on_episode)?;
     bar.finish();
     crate::experiments::run::write(
         &a.out,
@@ -1338,12 +1337,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
             e.height_index, e.velocity_index, e.phases, e.low, e.high
         );
     }
-    println!(
-        "wrote {} ({} episodes) and {}",
-        a.out.join("log.csv").display(),
-        out.episodes.len(),
-        a.out.join("policy.phrl").display()
-    );
+    print_wrote(&a.out, out.episodes.len());
     Ok(())
 }
 
@@ -1592,44 +1586,13 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     }
     let start = std::time::Instant::now();
     if a.collect.is_none() {
-        let threads = a
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        let bar = indicatif::ProgressBar::new(runs.len() as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
-            )
-            .map_err(|e| Error::Usage(e.to_string()))?,
-        );
-        tables::execute_all(&dir, &runs, size.episodes, threads, |_| bar.inc(1))?;
+        let bar = runs_bar(runs.len(), 0)?;
+        tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
     let finished = tables::collect(&dir, &runs)?;
-    let results = a.results.clone().unwrap_or_else(|| {
-        if a.quick {
-            dir.clone()
-        } else {
-            PathBuf::from("results")
-        }
-    });
-    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
-        path: results.display().to_string(),
-        source,
-    })?;
-    let command: Vec<String> = std::env::args().skip(1).collect();
-    let mut header = format!(
-        "Made by `phaserl {}` on {} ({}), {}; runs in `{}`.",
-        command.join(" "),
-        machine(),
-        if a.collect.is_some() {
-            "collected from finished runs".to_owned()
-        } else {
-            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
-        },
-        format_date(),
-        dir.display(),
-    );
+    let results = results_dir(&a, &dir)?;
+    let mut header = format!("Made by {}.", made_by(&a, &dir, start));
     let mut curves_md = String::from("\n## Learning curves\n\n");
     for (row, env) in table.rows().iter().enumerate() {
         for &family in &families {
@@ -1669,6 +1632,59 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     print!("{md}");
     eprintln!("wrote {}", path.display());
     Ok(())
+}
+
+/// Worker threads of a sweep: `--threads`, else every core.
+fn workers(a: &ReproduceArgs) -> usize {
+    a.threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A sweep's progress bar over `len` runs, `done` of them already finished.
+fn runs_bar(len: usize, done: usize) -> Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(len as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+        )
+        .map_err(|e| Error::Usage(e.to_string()))?,
+    );
+    bar.set_position(done as u64);
+    Ok(bar)
+}
+
+/// Where a table and its curves go (`--results`, else `results/`, or the runs folder with
+/// `--quick`), created.
+fn results_dir(a: &ReproduceArgs, dir: &std::path::Path) -> Result<PathBuf> {
+    let results = a.results.clone().unwrap_or_else(|| {
+        if a.quick {
+            dir.to_path_buf()
+        } else {
+            PathBuf::from("results")
+        }
+    });
+    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
+        path: results.display().to_string(),
+        source,
+    })?;
+    Ok(results)
+}
+
+/// A table's provenance: "`phaserl ARGS` on MACHINE (wall time), DATE; runs in `DIR`".
+fn made_by(a: &ReproduceArgs, dir: &std::path::Path, start: std::time::Instant) -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!(
+        "`phaserl {}` on {} ({}), {}; runs in `{}`",
+        args.join(" "),
+        machine(),
+        if a.collect.is_some() {
+            "collected from finished runs".to_owned()
+        } else {
+            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
+        },
+        format_date(),
+        dir.display()
+    )
 }
 
 /// `reproduce table3`: the DDPG (or TD3) sweep on Hopper and Walker.
@@ -1716,49 +1732,17 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     }
     let start = std::time::Instant::now();
     if a.collect.is_none() {
-        let workers = a
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        let bar = indicatif::ProgressBar::new(runs.len() as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
-            )
-            .map_err(|e| Error::Usage(e.to_string()))?,
-        );
-        bar.set_position(
-            runs.iter()
-                .filter(|p| dir.join(&p.folder).join("eval.json").exists())
-                .count() as u64,
-        );
-        sweep.execute_all(&dir, &runs, workers, |_| bar.inc(1))?;
+        let done = runs
+            .iter()
+            .filter(|p| dir.join(&p.folder).join("eval.json").exists())
+            .count();
+        let bar = runs_bar(runs.len(), done)?;
+        sweep.execute_all(&dir, &runs, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
     let finished = table3::collect(&dir, &runs)?;
-    let results = a.results.clone().unwrap_or_else(|| {
-        if a.quick {
-            dir.clone()
-        } else {
-            PathBuf::from("results")
-        }
-    });
-    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
-        path: results.display().to_string(),
-        source,
-    })?;
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let command = format!(
-        "phaserl {}` on {} ({}), {}; runs in `{}",
-        args.join(" "),
-        machine(),
-        if a.collect.is_some() {
-            "collected from finished runs".to_owned()
-        } else {
-            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
-        },
-        format_date(),
-        dir.display()
-    );
+    let results = results_dir(&a, &dir)?;
+    let command = made_by(&a, &dir, start);
     let mut md = table3::markdown(&sweep, &runs, &finished, &command);
     let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
     md.push_str("

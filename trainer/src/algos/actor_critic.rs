@@ -127,13 +127,14 @@ impl ActorCriticTraining {
         par: Par,
     ) -> Result<Self> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let act = continuous_width(env)?;
+        let (low, high) = bounds(env)?;
+        let act = low.len();
         let agent = Ddpg::new(variant, env.observation_dim(), act, config.nets, &mut rng)?;
         let mut t = ActorCriticTraining {
             replay: ReplayBuffer::new(config.replay, env.observation_dim(), act),
             noise: Noise::new(config.exploration, act),
-            low: Vec::new(),
-            high: Vec::new(),
+            low,
+            high,
             config,
             agent,
             rng,
@@ -144,9 +145,6 @@ impl ActorCriticTraining {
             cache: MlpCache::default(),
             par,
         };
-        if let ActionSpace::Continuous { low, high } = env.action_space() {
-            (t.low, t.high) = (low, high);
-        }
         env.reset(Some(seed));
         t.current.start_phase = env.phase();
         Ok(t)
@@ -287,9 +285,10 @@ impl ActorCriticTraining {
     }
 }
 
-fn continuous_width<E: Environment + ?Sized>(env: &E) -> Result<usize> {
+/// The task's action bounds; a discrete task is refused.
+fn bounds<E: Environment + ?Sized>(env: &E) -> Result<(Vec<f32>, Vec<f32>)> {
     match env.action_space() {
-        ActionSpace::Continuous { low, .. } => Ok(low.len()),
+        ActionSpace::Continuous { low, high } => Ok((low, high)),
         ActionSpace::Discrete(_) => Err(Error::Usage(
             "DDPG and TD3 need a continuous task (hopper-v5, walker2d-v5)".into(),
         )),

@@ -10,8 +10,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phaserl_export::Variant;
 use serde::{Deserialize, Serialize};
@@ -22,7 +20,7 @@ use crate::experiments::eval::{Interval, evaluate};
 use crate::experiments::locomotion::{self, LocomotionSpec, Protocol};
 use crate::experiments::plot::StepCurve;
 use crate::experiments::run::{self, EnvSpec, RunOutput};
-use crate::experiments::tables::EvalRecord;
+use crate::experiments::tables::{EvalRecord, read_eval};
 use crate::policy_file;
 use crate::{Error, Result};
 
@@ -283,29 +281,11 @@ impl Sweep {
             .into_iter()
             .partition(|p| is_threshold_source(p.column));
         for stage in [first, rest] {
-            let next = AtomicUsize::new(0);
-            let failed = Mutex::new(None);
-            std::thread::scope(|s| {
-                for _ in 0..workers.max(1) {
-                    s.spawn(|| {
-                        while let Some(p) = stage.get(next.fetch_add(1, Ordering::Relaxed)) {
-                            match self.execute(dir, p) {
-                                Ok(()) => on_done(p),
-                                Err(e) => {
-                                    if let Ok(mut f) = failed.lock() {
-                                        f.get_or_insert(e);
-                                    }
-                                    next.store(stage.len(), Ordering::Relaxed);
-                                    return;
-                                }
-                            }
-                        }
-                    });
-                }
-            });
-            if let Some(e) = failed.into_inner().ok().flatten() {
-                return Err(e);
-            }
+            super::in_parallel(&stage, workers, |p| {
+                self.execute(dir, p)?;
+                on_done(p);
+                Ok(())
+            })?;
         }
         Ok(())
     }
@@ -354,14 +334,8 @@ pub fn collect(dir: &Path, runs: &[Planned]) -> Result<Vec<Option<Finished>>> {
             if !eval_path.exists() {
                 return Ok(None);
             }
-            let text = std::fs::read_to_string(&eval_path).map_err(|source| Error::Io {
-                path: eval_path.display().to_string(),
-                source,
-            })?;
-            let eval: EvalRecord = serde_json::from_str(&text)
-                .map_err(|e| Error::Usage(format!("{}: {e}", eval_path.display())))?;
             Ok(Some(Finished {
-                eval,
+                eval: read_eval(&eval_path)?,
                 curve: read_log(&folder.join("log.csv"))?,
             }))
         })
@@ -412,7 +386,7 @@ pub fn markdown(
     );
     let _ = writeln!(
         s,
-        "Made by `{command}`.\n\nMean return over {} greedy evaluation episodes through the runtime \
+        "Made by {command}.\n\nMean return over {} greedy evaluation episodes through the runtime \
          (evaluation seed {EVAL_SEED}), averaged over {} seeds; `+-` is the 95% interval over \
          seeds (Student's t). Budgets, equal across variants: **S = {} environment steps, L = {} \
          steps, FT = {} steps of np then {} of phase** (the paper: 10,000 and 40,000 episodes).\n",

@@ -5,8 +5,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use phaserl_export::Variant;
 use phaserl_runtime::Policy;
@@ -226,6 +224,15 @@ impl EvalRecord {
     }
 }
 
+/// A run's `eval.json`.
+pub fn read_eval(path: &Path) -> Result<EvalRecord> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| Error::Usage(format!("{}: {e}", path.display())))
+}
+
 /// Evaluates `policy_bytes` greedily through the runtime, from the paper's start cell.
 pub fn evaluate_policy(env: &EnvSpec, policy_bytes: &[u8], episodes: usize) -> Result<EvalStats> {
     let policy = Policy::from_bytes(policy_bytes)?;
@@ -258,31 +265,11 @@ pub fn execute_all(
     threads: usize,
     on_done: impl Fn(&PlannedRun) + Sync,
 ) -> Result<()> {
-    let next = AtomicUsize::new(0);
-    let first_error = Mutex::new(None);
-    std::thread::scope(|s| {
-        for _ in 0..threads.max(1) {
-            s.spawn(|| {
-                while let Some(r) = runs.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    match execute(dir, r, episodes) {
-                        Ok(()) => on_done(r),
-                        Err(e) => {
-                            if let Ok(mut f) = first_error.lock() {
-                                f.get_or_insert(e);
-                            }
-                            // Stop handing out work: the sweep has failed.
-                            next.store(runs.len(), Ordering::Relaxed);
-                            return;
-                        }
-                    }
-                }
-            });
-        }
-    });
-    match first_error.into_inner().ok().flatten() {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
+    super::in_parallel(runs, threads, |r| {
+        execute(dir, r, episodes)?;
+        on_done(r);
+        Ok(())
+    })
 }
 
 /// The shell command that performs one planned run, for `--plan`.
@@ -334,13 +321,7 @@ pub fn collect(dir: &Path, runs: &[PlannedRun]) -> Result<Vec<Finished>> {
     runs.iter()
         .map(|r| {
             let folder = dir.join(&r.folder);
-            let eval_path = folder.join("eval.json");
-            let text = std::fs::read_to_string(&eval_path).map_err(|source| Error::Io {
-                path: eval_path.display().to_string(),
-                source,
-            })?;
-            let eval: EvalRecord = serde_json::from_str(&text)
-                .map_err(|e| Error::Usage(format!("{}: {e}", eval_path.display())))?;
+            let eval = read_eval(&folder.join("eval.json"))?;
             let log_path = folder.join("log.csv");
             let log = std::fs::read_to_string(&log_path).map_err(|source| Error::Io {
                 path: log_path.display().to_string(),
