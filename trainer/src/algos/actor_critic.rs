@@ -7,7 +7,6 @@ use phaserl_runtime::Action;
 use phaserl_runtime::policy::to_bounds;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
-use serde::{Deserialize, Serialize};
 
 use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::dqn::EpisodeRecord;
@@ -19,7 +18,7 @@ use crate::policy_file::{self, PolicyMeta};
 use crate::{Error, Result};
 
 /// Which learner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Learner {
     /// Lillicrap et al. 2015, as the paper ran it.
     Ddpg,
@@ -38,7 +37,7 @@ impl Learner {
 }
 
 /// Everything the loop needs besides the networks' own hyperparameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActorCriticConfig {
     /// Which learner.
     pub learner: Learner,

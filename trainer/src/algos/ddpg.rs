@@ -23,7 +23,7 @@ use crate::algos::replay::Batch;
 use crate::nn::{Adam, Mlp, MlpCache, Par};
 
 /// DDPG's (or TD3's) hyperparameters.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DdpgConfig {
     /// Discount.
     pub gamma: f32,

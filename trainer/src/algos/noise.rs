@@ -13,7 +13,7 @@ pub fn standard_normal(rng: &mut Xoshiro256PlusPlus) -> f32 {
 }
 
 /// How exploratory actions are perturbed.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Exploration {
     /// `x += theta (0 - x) + sigma N(0, 1)` per step, reset at every episode's start
     /// (Lillicrap et al.: theta 0.15, sigma 0.2), temporally correlated as momentum-driven

@@ -109,6 +109,8 @@ pub struct Locomotion {
     rng: Xoshiro256PlusPlus,
     obs64: Vec<f64>,
     obs: Vec<f32>,
+    /// The f32 action of [`Environment::step`] widened to f64, kept to avoid an allocation.
+    action64: Vec<f64>,
     steps: u32,
     estimator: Option<PhaseEstimator>,
     phase: f32,
@@ -132,6 +134,7 @@ impl Locomotion {
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
             obs64: Vec::new(),
             obs: Vec::new(),
+            action64: Vec::new(),
             steps: 0,
             estimator,
             phase: 0.0,
@@ -268,19 +271,15 @@ impl Environment for Locomotion {
     }
 
     fn step(&mut self, action: Action<'_>) -> Step {
-        let mut exact = [0.0f64; 8];
-        let n = match action {
-            Action::Continuous(a) => {
-                let n = a.len().min(exact.len());
-                for (e, &v) in exact.iter_mut().zip(a) {
-                    *e = f64::from(v);
-                }
-                n
-            }
+        let mut exact = std::mem::take(&mut self.action64);
+        exact.clear();
+        match action {
+            Action::Continuous(a) => exact.extend(a.iter().map(|&v| f64::from(v))),
             // A discrete action has no meaning here: the body gets no torque.
-            Action::Discrete(_) => self.data.ctrl().len(),
-        };
-        let s = self.step_exact(&exact[..n]);
+            Action::Discrete(_) => exact.resize(self.data.ctrl().len(), 0.0),
+        }
+        let s = self.step_exact(&exact);
+        self.action64 = exact;
         Step {
             reward: s.reward as f32,
             terminated: s.terminated,

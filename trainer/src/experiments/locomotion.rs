@@ -22,7 +22,7 @@ use crate::policy_file::TRAINER_VERSION;
 use crate::{Error, Result};
 
 /// A training protocol of the paper's Table 3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Protocol {
     /// `S` steps.
     Short,

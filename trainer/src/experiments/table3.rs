@@ -12,7 +12,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use phaserl_export::Variant;
-use serde::{Deserialize, Serialize};
 
 use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::envs::Body;
@@ -198,11 +197,6 @@ impl Sweep {
     pub fn command_line(&self, exe: &str, dir: &Path, p: &Planned) -> String {
         let folder = dir.join(&p.folder);
         let f = folder.display();
-        let variant = match p.column.variant {
-            Variant::NoPhase => "np",
-            Variant::InputPhase => "ip",
-            _ => "phase",
-        };
         let estimator = self
             .threshold_source(dir, p)
             .map(|s| format!(" --estimator-from {}", s.display()))
@@ -213,6 +207,7 @@ impl Sweep {
              {f}/policy.phrl --env {body} --episodes {episodes} --seed {EVAL_SEED} --json \
              --out {f}/eval.json",
             body = p.body.name(),
+            variant = p.column.variant.name(),
             algo = self.learner.name(),
             protocol = p.column.protocol.name(),
             steps = self.short_steps,
@@ -298,7 +293,7 @@ fn is_threshold_source(c: Column) -> bool {
 }
 
 /// A finished run: its evaluation and its training log.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone)]
 pub struct Finished {
     /// The evaluation.
     pub eval: EvalRecord,
