@@ -141,7 +141,7 @@ impl ActorCriticTraining {
             episodes: Vec::new(),
             current: Episode::default(),
             batch: Batch::default(),
-            cache: MlpCache::default(),
+            cache: MlpCache::grouping_phases(),
             par,
         };
         env.reset(Some(seed));

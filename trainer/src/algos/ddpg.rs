@@ -10,8 +10,6 @@
 //! target is the bootstrap, the actor (and the targets) updated every second critic update, and
 //! clipped Gaussian noise on the target action.
 
-use std::ops::Range;
-
 use phaserl_export::{Activation, Variant};
 use rand::Rng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -84,12 +82,25 @@ struct Critic {
     head: Mlp<f32>,
 }
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct CriticCache {
     body: MlpCache<f32>,
     head: MlpCache<f32>,
     joined: Vec<f32>,
     d_joined: Vec<f32>,
+}
+
+impl CriticCache {
+    /// Caches that mix phase-functioned layers by phase group: a batch's phases come from an
+    /// estimator's `n` (or a point mass's few), and repeat.
+    fn grouping_phases() -> Self {
+        CriticCache {
+            body: MlpCache::grouping_phases(),
+            head: MlpCache::grouping_phases(),
+            joined: Vec::new(),
+            d_joined: Vec::new(),
+        }
+    }
 }
 
 impl Critic {
@@ -176,21 +187,43 @@ impl Critic {
     }
 }
 
-/// The part of an update one thread does: a contiguous slice of the batch, with its own caches
-/// and gradient buffers.
-#[derive(Debug, Default)]
-struct Shard {
+/// Caches and buffers of an update, one cache per network pass that can run alongside another.
+#[derive(Debug)]
+struct Workspace {
     actor: MlpCache<f32>,
-    critic: CriticCache,
+    actor_target: MlpCache<f32>,
+    /// One per critic.
+    critics: Vec<CriticCache>,
+    critic_target: CriticCache,
     actor_grads: Vec<f32>,
     /// Body then head gradients of each critic.
     critic_grads: Vec<[Vec<f32>; 2]>,
+    /// Each critic's `Q(s, a)`.
+    q: Vec<Vec<f32>>,
     next_actions: Vec<f32>,
     next_q: Vec<f32>,
     targets: Vec<f32>,
     actions: Vec<f32>,
     d_actions: Vec<f32>,
-    loss: f32,
+}
+
+impl Workspace {
+    fn new() -> Self {
+        Workspace {
+            actor: MlpCache::grouping_phases(),
+            actor_target: MlpCache::grouping_phases(),
+            critics: Vec::new(),
+            critic_target: CriticCache::grouping_phases(),
+            actor_grads: Vec::new(),
+            critic_grads: Vec::new(),
+            q: Vec::new(),
+            next_actions: Vec::new(),
+            next_q: Vec::new(),
+            targets: Vec::new(),
+            actions: Vec::new(),
+            d_actions: Vec::new(),
+        }
+    }
 }
 
 /// The actor, one or two critics, and their targets.
@@ -202,184 +235,73 @@ struct Networks {
     critic_targets: Vec<Critic>,
 }
 
-/// What a shard reads: the networks and the step's constants.
-struct Nets<'a> {
-    net: &'a Networks,
+/// Runs `a` and `b`, side by side when `parallel`. Each is the same sequential work either
+/// way, so the results never depend on the thread count.
+fn both<A: Send, B: Send>(
+    parallel: bool,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if parallel {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
+/// The bootstrap targets `y = r + gamma (1 - done) min_j Q'_j(s', mu'(s') [+ clipped noise])`.
+#[allow(clippy::too_many_arguments)]
+fn td_targets(
+    net: &Networks,
+    b: &Batch,
     gamma: f32,
-    /// `1 / batch`: every shard scales by the whole batch, so shard gradients simply add.
-    scale: f32,
-    /// Batch x action noise added to the target actions (TD3), empty for none.
-    target_noise: &'a [f32],
-}
-
-/// Rows `r` of a row-major array of `width` columns.
-fn rows<'a>(v: &'a [f32], width: usize, r: &Range<usize>) -> &'a [f32] {
-    &v[r.start * width..r.end * width]
-}
-
-impl Shard {
-    /// The critics' loss and gradients on rows `r`.
-    fn critic_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
-        let (od, ad) = (
-            nets.net.actor.observation_dim(),
-            nets.net.actor.output_dim(),
-        );
-        let (obs, next_obs) = (rows(&b.obs, od, r), rows(&b.next_obs, od, r));
-        let (phases, next_phases) = (&b.phases[r.clone()], &b.next_phases[r.clone()]);
-        // Targets: y = r + gamma (1 - done) min_j Q'_j(s', mu'(s') [+ clipped noise]).
-        self.next_actions.clear();
-        self.next_actions
-            .extend_from_slice(nets.net.actor_target.forward(
-                next_obs,
-                next_phases,
-                r.len(),
-                &mut self.actor,
-                Par::Seq,
-            )?);
-        if !nets.target_noise.is_empty() {
-            for (a, n) in self
-                .next_actions
-                .iter_mut()
-                .zip(rows(nets.target_noise, ad, r))
-            {
-                *a = (*a + n).clamp(-1.0, 1.0);
-            }
-        }
-        self.next_q.clear();
-        for (j, target) in nets.net.critic_targets.iter().enumerate() {
-            let q = target.forward(
-                next_obs,
-                &self.next_actions,
-                next_phases,
-                &mut self.critic,
-                Par::Seq,
-            )?;
-            if j == 0 {
-                self.next_q.extend_from_slice(q);
-            } else {
-                for (m, &q) in self.next_q.iter_mut().zip(q) {
-                    *m = m.min(q);
-                }
-            }
-        }
-        self.targets.clear();
-        self.targets.extend(
-            r.clone()
-                .zip(&self.next_q)
-                .map(|(i, q)| b.rewards[i] + nets.gamma * (1.0 - b.done[i]) * q),
-        );
-        // Each critic: minimise mean (Q(s, a) - y)^2.
-        self.loss = 0.0;
-        self.critic_grads
-            .resize_with(nets.net.critics.len(), Default::default);
-        for (critic, grads) in nets.net.critics.iter().zip(&mut self.critic_grads) {
-            let q = critic.forward(
-                obs,
-                rows(&b.actions, ad, r),
-                phases,
-                &mut self.critic,
-                Par::Seq,
-            )?;
-            self.loss += q
-                .iter()
-                .zip(&self.targets)
-                .map(|(q, y)| (q - y) * (q - y))
-                .sum::<f32>()
-                * nets.scale;
-            let d_q: Vec<f32> = q
-                .iter()
-                .zip(&self.targets)
-                .map(|(q, y)| 2.0 * (q - y) * nets.scale)
-                .collect();
-            let [body, head] = grads;
-            body.clear();
-            body.resize(critic.body.params().len(), 0.0);
-            head.clear();
-            head.resize(critic.head.params().len(), 0.0);
-            critic.backward(
-                &mut self.critic,
-                &d_q,
-                Some((body.as_mut_slice(), head.as_mut_slice())),
-                None,
-                Par::Seq,
-            );
-        }
-        Ok(())
-    }
-
-    /// The actor's gradients on rows `r`: ascend Q_1(s, mu(s)); only the action gradient flows
-    /// back from the (first) critic.
-    fn actor_step(&mut self, nets: &Nets<'_>, b: &Batch, r: &Range<usize>) -> Result<()> {
-        let od = nets.net.actor.observation_dim();
-        let (obs, phases) = (rows(&b.obs, od, r), &b.phases[r.clone()]);
-        self.actions.clear();
-        self.actions.extend_from_slice(nets.net.actor.forward(
-            obs,
-            phases,
-            r.len(),
-            &mut self.actor,
-            Par::Seq,
-        )?);
-        let critic = &nets.net.critics[0];
-        critic.forward(obs, &self.actions, phases, &mut self.critic, Par::Seq)?;
-        let d_q = vec![-nets.scale; r.len()];
-        critic.backward(
-            &mut self.critic,
-            &d_q,
-            None,
-            Some(&mut self.d_actions),
-            Par::Seq,
-        );
-        self.actor_grads.clear();
-        self.actor_grads.resize(nets.net.actor.params().len(), 0.0);
-        nets.net.actor.backward(
-            &mut self.actor,
-            &self.d_actions,
-            Some(&mut self.actor_grads),
-            None,
-            Par::Seq,
-        );
-        Ok(())
-    }
-}
-
-/// Runs `work` on every shard with its rows, in parallel when there is more than one.
-fn each_shard(
-    shards: &mut [Shard],
-    n: usize,
-    work: impl Fn(&mut Shard, &Range<usize>) -> Result<()> + Sync,
+    target_noise: &[f32],
+    actor: &mut MlpCache<f32>,
+    critic: &mut CriticCache,
+    next_actions: &mut Vec<f32>,
+    next_q: &mut Vec<f32>,
+    targets: &mut Vec<f32>,
 ) -> Result<()> {
-    let count = shards.len();
-    let range = |i: usize| i * n / count..(i + 1) * n / count;
-    if count == 1 {
-        return work(&mut shards[0], &range(0));
+    let n = b.len();
+    next_actions.clear();
+    next_actions.extend_from_slice(net.actor_target.forward(
+        &b.next_obs,
+        &b.next_phases,
+        n,
+        actor,
+        Par::Seq,
+    )?);
+    for (a, e) in next_actions.iter_mut().zip(target_noise) {
+        *a = (*a + e).clamp(-1.0, 1.0);
     }
-    shards
-        .par_iter_mut()
-        .enumerate()
-        .map(|(i, s)| work(s, &range(i)))
-        .collect()
-}
-
-/// Adds every shard's `field` into the first shard's, in shard order (so the sum is the same on
-/// every run with this shard count).
-fn reduce(shards: &mut [Shard], field: impl Fn(&mut Shard) -> &mut Vec<f32>) {
-    if let Some((first, rest)) = shards.split_first_mut() {
-        let total = field(first);
-        for s in rest {
-            for (t, &g) in total.iter_mut().zip(field(s).iter()) {
-                *t += g;
+    next_q.clear();
+    for (j, target) in net.critic_targets.iter().enumerate() {
+        let q = target.forward(&b.next_obs, next_actions, &b.next_phases, critic, Par::Seq)?;
+        if j == 0 {
+            next_q.extend_from_slice(q);
+        } else {
+            for (m, &q) in next_q.iter_mut().zip(q) {
+                *m = m.min(q);
             }
         }
     }
+    targets.clear();
+    targets.extend(
+        next_q
+            .iter()
+            .enumerate()
+            .map(|(i, q)| b.rewards[i] + gamma * (1.0 - b.done[i]) * q),
+    );
+    Ok(())
 }
 
 /// DDPG's (or TD3's) networks and their optimisers.
 ///
-/// An update with `Par::Rayon(t)` splits the batch into `t` shards that run their forward and
-/// backward passes on separate threads (each with single-threaded GEMMs: faer's own parallel
-/// GEMM does not pay at these sizes), then sums the shard gradients in shard order. Results are
-/// therefore bit-identical for the same seed and thread count.
+/// An update with `Par::Rayon(2)` or more runs independent passes side by side: the target
+/// networks' bootstrap beside the online critics' (and the actor's) forward passes, the twin
+/// critics' backward passes, and within each layer's backward pass the weight-gradient GEMM
+/// beside the input-gradient one. Every GEMM itself runs on one thread and every sum keeps its
+/// order, so the same seed gives bit-identical networks at every thread count.
 #[derive(Debug)]
 pub struct Ddpg {
     /// Hyperparameters.
@@ -388,7 +310,7 @@ pub struct Ddpg {
     actor_opt: Adam<f32>,
     /// Body and head optimisers of each critic.
     critic_opts: Vec<[Adam<f32>; 2]>,
-    shards: Vec<Shard>,
+    work: Workspace,
     target_noise: Vec<f32>,
     updates: u64,
 }
@@ -466,7 +388,7 @@ impl Ddpg {
                 critics,
             },
             config,
-            shards: Vec::new(),
+            work: Workspace::new(),
             target_noise: Vec::new(),
             updates: 0,
         }
@@ -506,7 +428,7 @@ impl Ddpg {
 
     /// The first critic's value of `(obs, action)` pairs at `phases` (for tests and diagnostics).
     pub fn q_values(&self, obs: &[f32], actions: &[f32], phases: &[f32]) -> Result<Vec<f32>> {
-        let mut cache = CriticCache::default();
+        let mut cache = CriticCache::grouping_phases();
         Ok(self.net.critics[0]
             .forward(obs, actions, phases, &mut cache, Par::Seq)?
             .to_vec())
@@ -515,9 +437,19 @@ impl Ddpg {
     /// One learning step on `batch`; returns the critics' summed mean squared TD error before
     /// the step. `rng` draws TD3's target noise (DDPG draws nothing).
     pub fn update(&mut self, batch: &Batch, rng: &mut Xoshiro256PlusPlus, par: Par) -> Result<f32> {
+        if threads_of(par) > 1 {
+            // On a pool thread, the update's many small joins stay within the pool instead of
+            // each waking it from outside.
+            rayon::scope(|_| self.step(batch, rng, par))
+        } else {
+            self.step(batch, rng, par)
+        }
+    }
+
+    fn step(&mut self, batch: &Batch, rng: &mut Xoshiro256PlusPlus, par: Par) -> Result<f32> {
         let n = batch.len();
-        let threads = threads_of(par).clamp(1, n.max(1));
-        self.shards.resize_with(threads, Shard::default);
+        let threads = threads_of(par);
+        let parallel = threads > 1;
         let (gamma, scale) = (self.config.gamma, 1.0 / n as f32);
         self.target_noise.clear();
         if self.config.target_noise > 0.0 {
@@ -526,47 +458,145 @@ impl Ddpg {
             self.target_noise
                 .extend((0..width).map(|_| (sd * standard_normal(rng)).clamp(-clip, clip)));
         }
-        let nets = Nets {
-            net: &self.net,
-            gamma,
-            scale,
-            target_noise: &self.target_noise,
-        };
-        each_shard(&mut self.shards, n, |s, r| s.critic_step(&nets, batch, r))?;
-        let loss = self.shards.iter().map(|s| s.loss).sum();
-        for (j, [body_opt, head_opt]) in self.critic_opts.iter_mut().enumerate() {
-            for (part, opt) in [body_opt, head_opt].into_iter().enumerate() {
-                reduce(&mut self.shards, |s| &mut s.critic_grads[j][part]);
-                let critic = &mut self.net.critics[j];
-                let params = if part == 0 {
-                    critic.body.params_mut()
-                } else {
-                    critic.head.params_mut()
-                };
-                opt.step(params, &self.shards[0].critic_grads[j][part], threads);
+        let actor_due =
+            (self.updates + 1).is_multiple_of(u64::from(self.config.policy_delay.max(1)));
+        let net = &self.net;
+        let w = &mut self.work;
+        let critics = net.critics.len();
+        w.critics.resize_with(critics, CriticCache::grouping_phases);
+        w.q.resize_with(critics, Vec::new);
+        w.critic_grads.resize_with(critics, Default::default);
+
+        // The bootstrap targets beside the online critics' Q(s, a) and the actor's mu(s) (the
+        // actor does not change before its own step).
+        let od = net.actor.observation_dim();
+        let (bootstrap, online) = both(
+            parallel,
+            || {
+                td_targets(
+                    net,
+                    batch,
+                    gamma,
+                    &self.target_noise,
+                    &mut w.actor_target,
+                    &mut w.critic_target,
+                    &mut w.next_actions,
+                    &mut w.next_q,
+                    &mut w.targets,
+                )
+            },
+            || -> Result<()> {
+                for ((critic, cache), q) in net.critics.iter().zip(&mut w.critics).zip(&mut w.q) {
+                    q.clear();
+                    q.extend_from_slice(critic.forward(
+                        &batch.obs,
+                        &batch.actions,
+                        &batch.phases,
+                        cache,
+                        Par::Seq,
+                    )?);
+                }
+                if actor_due {
+                    w.actions.clear();
+                    w.actions.extend_from_slice(net.actor.forward(
+                        &batch.obs,
+                        &batch.phases,
+                        n,
+                        &mut w.actor,
+                        Par::Seq,
+                    )?);
+                }
+                Ok(())
+            },
+        );
+        bootstrap?;
+        online?;
+        debug_assert_eq!(batch.obs.len(), n * od);
+
+        // Each critic: minimise mean (Q(s, a) - y)^2; twin critics' backward passes side by side.
+        let mut loss = 0.0;
+        for q in &w.q {
+            loss += q
+                .iter()
+                .zip(&w.targets)
+                .map(|(q, y)| (q - y) * (q - y))
+                .sum::<f32>()
+                * scale;
+        }
+        let targets = &w.targets;
+        let critic_backward =
+            |critic: &Critic, cache: &mut CriticCache, q: &[f32], grads: &mut [Vec<f32>; 2]| {
+                let d_q: Vec<f32> = q
+                    .iter()
+                    .zip(targets)
+                    .map(|(q, y)| 2.0 * (q - y) * scale)
+                    .collect();
+                let [body, head] = grads;
+                body.clear();
+                body.resize(critic.body.params().len(), 0.0);
+                head.clear();
+                head.resize(critic.head.params().len(), 0.0);
+                critic.backward(
+                    cache,
+                    &d_q,
+                    Some((body.as_mut_slice(), head.as_mut_slice())),
+                    None,
+                    par,
+                );
+            };
+        match (
+            &net.critics[..],
+            &mut w.critics[..],
+            &w.q[..],
+            &mut w.critic_grads[..],
+        ) {
+            ([c0, c1], [k0, k1], [q0, q1], [g0, g1]) => {
+                both(
+                    parallel,
+                    || critic_backward(c0, k0, q0, g0),
+                    || critic_backward(c1, k1, q1, g1),
+                );
+            }
+            (cs, ks, qs, gs) => {
+                for (((c, k), q), g) in cs.iter().zip(ks).zip(qs).zip(gs) {
+                    critic_backward(c, k, q, g);
+                }
             }
         }
+        for (j, [body_opt, head_opt]) in self.critic_opts.iter_mut().enumerate() {
+            let critic = &mut self.net.critics[j];
+            let [g_body, g_head] = &w.critic_grads[j];
+            body_opt.step(critic.body.params_mut(), g_body, threads);
+            head_opt.step(critic.head.params_mut(), g_head, threads);
+        }
         self.updates += 1;
-        if !self
-            .updates
-            .is_multiple_of(u64::from(self.config.policy_delay.max(1)))
-        {
+        if !actor_due {
             return Ok(loss);
         }
 
-        let nets = Nets {
-            net: &self.net,
-            gamma,
-            scale,
-            target_noise: &[],
-        };
-        each_shard(&mut self.shards, n, |s, r| s.actor_step(&nets, batch, r))?;
-        reduce(&mut self.shards, |s| &mut s.actor_grads);
-        self.actor_opt.step(
-            self.net.actor.params_mut(),
-            &self.shards[0].actor_grads,
-            threads,
+        // The actor: ascend Q_1(s, mu(s)); only the action gradient flows back from the critic.
+        let net = &self.net;
+        let critic = &net.critics[0];
+        critic.forward(
+            &batch.obs,
+            &w.actions,
+            &batch.phases,
+            &mut w.critics[0],
+            Par::Seq,
+        )?;
+        let d_q = vec![-scale; n];
+        critic.backward(&mut w.critics[0], &d_q, None, Some(&mut w.d_actions), par);
+        w.actor_grads.clear();
+        w.actor_grads.resize(net.actor.params().len(), 0.0);
+        net.actor.backward(
+            &mut w.actor,
+            &w.d_actions,
+            Some(&mut w.actor_grads),
+            None,
+            par,
         );
+        self.actor_opt
+            .step(self.net.actor.params_mut(), &w.actor_grads, threads);
 
         let tau = self.config.tau;
         let net = &mut self.net;
@@ -607,7 +637,7 @@ mod tests {
     }
 
     /// On a fixed batch of terminal transitions (y = r, a smooth function of state and action),
-    /// the critic's error falls, with one thread and with two shards.
+    /// the critic's error falls, with one thread and with two.
     #[test]
     fn critic_fits_a_fixed_batch() {
         for variant in [Variant::NoPhase, Variant::Functioned { control_points: 4 }] {
@@ -644,7 +674,7 @@ mod tests {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
             let critic = Critic::new(variant, 3, 2, [24, 12], &mut rng).unwrap();
             let b = batch(6);
-            let mut cache = CriticCache::default();
+            let mut cache = CriticCache::grouping_phases();
             critic
                 .forward(&b.obs, &b.actions, &b.phases, &mut cache, Par::Seq)
                 .unwrap();
@@ -655,7 +685,7 @@ mod tests {
                 let q_at = |delta: f32| {
                     let mut a = b.actions.clone();
                     a[j] += delta;
-                    let mut c = CriticCache::default();
+                    let mut c = CriticCache::grouping_phases();
                     critic
                         .forward(&b.obs, &a, &b.phases, &mut c, Par::Seq)
                         .unwrap()[j / 2]
@@ -670,14 +700,15 @@ mod tests {
         }
     }
 
-    /// The same seed and thread count give bit-identical networks.
+    /// The same seed gives bit-identical networks, at one thread and at two alike, for DDPG and
+    /// TD3, with phases that repeat (mixed by phase group) and phases that do not.
     #[test]
-    fn updates_are_deterministic() {
-        let run = |par| {
+    fn updates_are_deterministic_at_every_thread_count() {
+        let run = |config: DdpgConfig, repeating: bool, par| {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
             let config = DdpgConfig {
                 hidden: [16, 8],
-                ..DdpgConfig::default()
+                ..config
             };
             let mut d = Ddpg::new(
                 Variant::Functioned { control_points: 4 },
@@ -687,13 +718,25 @@ mod tests {
                 &mut rng,
             )
             .unwrap();
-            let b = batch(16);
+            let mut b = batch(64);
+            if repeating {
+                let tau = std::f32::consts::TAU;
+                b.phases = (0..64).map(|i| tau * (i % 8) as f32 / 8.0).collect();
+                b.next_phases = (0..64).map(|i| tau * ((i + 1) % 8) as f32 / 8.0).collect();
+            }
             for _ in 0..20 {
                 d.update(&b, &mut rng, par).unwrap();
             }
-            d.actor().params().to_vec()
+            let mut params = d.actor().params().to_vec();
+            params.extend_from_slice(d.net.critics[0].head.params());
+            params
         };
-        assert_eq!(run(Par::Seq), run(Par::Seq));
-        assert_eq!(run(Par::rayon(2)), run(Par::rayon(2)));
+        for config in [DdpgConfig::default(), DdpgConfig::td3()] {
+            for repeating in [false, true] {
+                let one = run(config, repeating, Par::Seq);
+                assert_eq!(one, run(config, repeating, Par::Seq));
+                assert_eq!(one, run(config, repeating, Par::rayon(2)));
+            }
+        }
     }
 }

@@ -1,5 +1,7 @@
 //! The batched dense layer, plain (`k = 1`) or phase-functioned (`k >= 4`).
 
+use std::ops::Range;
+
 use faer::Par;
 use phaserl_export::Activation;
 use phaserl_runtime::{ControlPoints, PhaseFunction};
@@ -7,23 +9,64 @@ use rand::{Rng, RngExt};
 
 use super::{Scalar, gemm};
 
-/// The per-sample spline coefficients of one batch, shared by every layer evaluated at those
-/// phases. Computed by the runtime's [`PhaseFunction`], so trainer and device mix identically.
+/// The spline coefficients of one batch, shared by every layer evaluated at those phases.
+/// Computed by the runtime's [`PhaseFunction`], so trainer and device mix identically.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PhaseMix {
     /// Plain layers: one weight set, no mixing.
     Plain,
-    /// Phase-functioned layers: each sample's four control points.
+    /// Phase-functioned layers mixing each sample's own four control points' outputs.
     Phase {
         /// `k`.
         control_points: usize,
         /// One entry per sample.
         samples: Vec<ControlPoints>,
     },
+    /// Phase-functioned layers over a batch whose samples share a few phases (an estimator's
+    /// `n`): each group of samples with the same coefficients gets one weight set, the control
+    /// point itself on a knot or the four blended once, so a layer costs about one plain GEMM
+    /// instead of `k`. The rows of every array a layer sees are in `order`.
+    Grouped {
+        /// `k`.
+        control_points: usize,
+        /// `order[i]` is the batch row that sits at row `i`.
+        order: Vec<usize>,
+        /// Consecutive row ranges, each sharing one set of coefficients.
+        groups: Vec<PhaseGroup>,
+    },
+}
+
+/// Rows of a [`PhaseMix::Grouped`] batch that share their control points and coefficients.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhaseGroup {
+    /// The shared control points.
+    pub points: ControlPoints,
+    /// Where the group's rows sit.
+    pub rows: Range<usize>,
+    /// The one control point when its coefficient is 1 and the others 0 (a knot).
+    pub single: Option<usize>,
+}
+
+impl PhaseGroup {
+    fn of(points: ControlPoints, rows: Range<usize>) -> Self {
+        let used = &points.weights[..usize::from(points.used)];
+        let single = match used.iter().position(|&c| c == 1.0) {
+            Some(n) if used.iter().filter(|&&c| c == 0.0).count() == used.len() - 1 => {
+                Some(usize::from(points.indices[n]))
+            }
+            _ => None,
+        };
+        PhaseGroup {
+            points,
+            rows,
+            single,
+        }
+    }
 }
 
 impl PhaseMix {
-    /// The mix for `control_points` sets (1 means plain) at each of `phases`.
+    /// The mix for `control_points` sets (1 means plain) at each of `phases`, every sample mixing
+    /// its own control points' outputs.
     pub fn new(control_points: usize, phases: &[f32]) -> Result<Self, phaserl_runtime::Error> {
         if control_points == 1 {
             return Ok(PhaseMix::Plain);
@@ -37,6 +80,56 @@ impl PhaseMix {
             control_points,
             samples,
         })
+    }
+
+    /// [`PhaseMix::Grouped`] when it is the cheaper way: when blending a weight set for every
+    /// group off a knot (about four GEMM rows' worth of work each) costs less than the `k - 1`
+    /// extra GEMMs of mixing per sample, that is when fewer than a quarter as many groups are
+    /// off a knot as there are samples. Otherwise [`PhaseMix::new`]'s mix.
+    pub fn grouped(control_points: usize, phases: &[f32]) -> Result<Self, phaserl_runtime::Error> {
+        let mix = Self::new(control_points, phases)?;
+        let PhaseMix::Phase { samples, .. } = &mix else {
+            return Ok(mix);
+        };
+        // Groups in order of first appearance, rows in batch order within each.
+        let mut keys: Vec<ControlPoints> = Vec::new();
+        let mut members: Vec<Vec<usize>> = Vec::new();
+        let mut blended = 0;
+        for (row, cps) in samples.iter().enumerate() {
+            match keys.iter().position(|k| k == cps) {
+                Some(g) => members[g].push(row),
+                None => {
+                    if PhaseGroup::of(*cps, 0..0).single.is_none() {
+                        blended += 1;
+                        if 4 * blended >= samples.len() {
+                            return Ok(mix);
+                        }
+                    }
+                    keys.push(*cps);
+                    members.push(vec![row]);
+                }
+            }
+        }
+        let mut order = Vec::with_capacity(samples.len());
+        let mut groups = Vec::with_capacity(keys.len());
+        for (points, rows) in keys.into_iter().zip(members) {
+            let start = order.len();
+            order.extend(rows);
+            groups.push(PhaseGroup::of(points, start..order.len()));
+        }
+        Ok(PhaseMix::Grouped {
+            control_points,
+            order,
+            groups,
+        })
+    }
+
+    /// The row permutation of a grouped mix.
+    pub fn order(&self) -> Option<&[usize]> {
+        match self {
+            PhaseMix::Grouped { order, .. } => Some(order),
+            _ => None,
+        }
     }
 }
 
@@ -94,6 +187,21 @@ fn act_grad<T: Scalar>(a: Activation, y: T) -> T {
     }
 }
 
+/// `dy *= act'(y)` elementwise: one loop per activation, so each one vectorises.
+fn scale_by_act_grad<T: Scalar>(a: Activation, dy: &mut [T], y: &[T]) {
+    let each = |f: fn(T) -> T, dy: &mut [T]| {
+        for (d, &yv) in dy.iter_mut().zip(y) {
+            *d *= f(yv);
+        }
+    };
+    match a {
+        Activation::Linear => {}
+        Activation::Relu => each(|y| act_grad(Activation::Relu, y), dy),
+        Activation::Tanh => each(|y| act_grad(Activation::Tanh, y), dy),
+        Activation::Sigmoid => each(|y| act_grad(Activation::Sigmoid, y), dy),
+    }
+}
+
 impl DenseShape {
     /// Weights per layer, all control points.
     pub fn weight_len(&self) -> usize {
@@ -114,7 +222,9 @@ impl DenseShape {
         }
     }
 
-    /// `y = act(mix(x W^T + b))` for every sample (row) of `x`; `z` is scratch.
+    /// `y = act(mix(x W^T + b))` for every sample (row) of `x`. `z` is the layer's scratch; a
+    /// [`PhaseMix::Grouped`] mix leaves its blended weight sets there for [`Self::backward`],
+    /// so it must be this layer's own and untouched in between.
     pub fn forward<T: Scalar>(
         &self,
         params: &[T],
@@ -165,6 +275,42 @@ impl DenseShape {
                     activate_all(self.activation, ys);
                 }
             }
+            PhaseMix::Grouped { groups, .. } if self.control_points > 1 => {
+                let set = out * self.inputs;
+                let blended: Vec<ControlPoints> = groups
+                    .iter()
+                    .filter(|g| g.single.is_none())
+                    .map(|g| g.points)
+                    .collect();
+                z.resize(blended.len() * (set + out), T::from_f32(0.0));
+                let (blend_w, blend_b) = z.split_at_mut(blended.len() * set);
+                mix_sets(w, set, &blended, blend_w);
+                mix_sets(b, out, &blended, blend_b);
+                let mut next_blend = 0;
+                for g in groups {
+                    let (wg, bg) = match g.single {
+                        Some(i) => (&w[i * set..(i + 1) * set], &b[i * out..(i + 1) * out]),
+                        None => {
+                            next_blend += 1;
+                            let n = next_blend - 1;
+                            (
+                                &blend_w[n * set..(n + 1) * set],
+                                &blend_b[n * out..(n + 1) * out],
+                            )
+                        }
+                    };
+                    let rows = g.rows.len();
+                    let yg = &mut y[g.rows.start * out..g.rows.end * out];
+                    let xg = &x[g.rows.start * self.inputs..g.rows.end * self.inputs];
+                    gemm::nt(yg, xg, wg, rows, out, self.inputs, false, par);
+                    for row in yg.chunks_exact_mut(out) {
+                        for (v, &bo) in row.iter_mut().zip(bg) {
+                            *v += bo;
+                        }
+                        activate_all(self.activation, row);
+                    }
+                }
+            }
             _ => {
                 gemm::nt(y, x, w, batch, out, self.inputs, false, par);
                 for row in y.chunks_exact_mut(out).take(batch) {
@@ -180,7 +326,8 @@ impl DenseShape {
     /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
     /// overwritten). Parameter gradients are added to `grads` when it is given (a caller that
     /// only needs the input gradient, like DDPG's actor step through the critic, skips their
-    /// GEMM); the input gradient is written to `dx` when asked for. `dz` is scratch.
+    /// GEMM); the input gradient is written to `dx` when asked for. `dz` is the `z` the forward
+    /// pass used.
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
@@ -195,11 +342,15 @@ impl DenseShape {
     ) {
         let batch = x.len() / self.inputs;
         let out = self.outputs;
-        for (d, &yv) in dy.iter_mut().zip(y).take(batch * out) {
-            *d *= act_grad(self.activation, yv);
-        }
+        scale_by_act_grad(self.activation, &mut dy[..batch * out], y);
         let (w, _) = params.split_at(self.weight_len());
         let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
+        if let PhaseMix::Grouped { groups, .. } = mix
+            && self.control_points > 1
+        {
+            self.backward_grouped(w, x, dy, groups, dz, grads, dx, par);
+            return;
+        }
         let (dz, width): (&[T], usize) = match mix {
             PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
@@ -243,11 +394,164 @@ impl DenseShape {
                 (&dy[..batch * out], out)
             }
         };
-        if let Some((gw, _)) = grads {
-            gemm::tn(gw, dz, x, width, self.inputs, batch, true, par);
+        let inputs = self.inputs;
+        side_by_side(
+            par,
+            || {
+                if let Some((gw, _)) = grads {
+                    gemm::tn(gw, dz, x, width, inputs, batch, true, Par::Seq);
+                }
+            },
+            || {
+                if let Some(dx) = dx {
+                    gemm::nn(dx, dz, w, batch, inputs, width, false, Par::Seq);
+                }
+            },
+        );
+    }
+
+    /// [`Self::backward`] for a grouped mix: per group, `dW_g = dY_g^T X_g` goes to the group's
+    /// control point, or (off a knot) is spread over its four with their coefficients;
+    /// `dX_g = dY_g W_g` uses the set the forward pass blended.
+    #[allow(clippy::too_many_arguments)]
+    fn backward_grouped<T: Scalar>(
+        &self,
+        w: &[T],
+        x: &[T],
+        dy: &[T],
+        groups: &[PhaseGroup],
+        scratch: &mut Vec<T>,
+        grads: Option<(&mut [T], &mut [T])>,
+        dx: Option<&mut [T]>,
+        par: Par,
+    ) {
+        let (out, inputs) = (self.outputs, self.inputs);
+        let set = out * inputs;
+        let blended: Vec<ControlPoints> = groups
+            .iter()
+            .filter(|g| g.single.is_none())
+            .map(|g| g.points)
+            .collect();
+        let kept = blended.len() * (set + out);
+        let spare = if grads.is_some() { kept } else { 0 };
+        scratch.resize(kept + spare, T::from_f32(0.0));
+        let (blends, spare) = scratch.split_at_mut(kept);
+        let blend_w = &blends[..blended.len() * set];
+        // Where each group's rows and weights are: its own set on a knot, else its blend.
+        let mut slots = Vec::with_capacity(groups.len());
+        let mut next = 0;
+        for g in groups {
+            slots.push(match g.single {
+                Some(i) => (i, None),
+                None => {
+                    next += 1;
+                    (0, Some(next - 1))
+                }
+            });
         }
-        if let Some(dx) = dx {
-            gemm::nn(dx, dz, w, batch, self.inputs, width, false, par);
+        let weight_side = || {
+            let Some((gw, gb)) = grads else { return };
+            let (dw, db) = spare.split_at_mut(blended.len() * set);
+            db.fill(T::from_f32(0.0));
+            for (g, &(i, slot)) in groups.iter().zip(&slots) {
+                let dyg = &dy[g.rows.start * out..g.rows.end * out];
+                let xg = &x[g.rows.start * inputs..g.rows.end * inputs];
+                // A knot's gradients go straight to its set; a blend's wait in its slot.
+                let (gwg, gbg) = match slot {
+                    None => (
+                        &mut gw[i * set..(i + 1) * set],
+                        &mut gb[i * out..(i + 1) * out],
+                    ),
+                    Some(n) => (
+                        &mut dw[n * set..(n + 1) * set],
+                        &mut db[n * out..(n + 1) * out],
+                    ),
+                };
+                for row in dyg.chunks_exact(out) {
+                    for (s, &d) in gbg.iter_mut().zip(row) {
+                        *s += d;
+                    }
+                }
+                gemm::tn(
+                    gwg,
+                    dyg,
+                    xg,
+                    out,
+                    inputs,
+                    g.rows.len(),
+                    slot.is_none(),
+                    Par::Seq,
+                );
+            }
+            spread_sets(dw, set, &blended, gw);
+            spread_sets(db, out, &blended, gb);
+        };
+        let input_side = || {
+            let Some(dx) = dx else { return };
+            for (g, &(i, slot)) in groups.iter().zip(&slots) {
+                let wg = match slot {
+                    None => &w[i * set..(i + 1) * set],
+                    Some(n) => &blend_w[n * set..(n + 1) * set],
+                };
+                let dyg = &dy[g.rows.start * out..g.rows.end * out];
+                let dxg = &mut dx[g.rows.start * inputs..g.rows.end * inputs];
+                gemm::nn(dxg, dyg, wg, g.rows.len(), inputs, out, false, Par::Seq);
+            }
+        };
+        side_by_side(par, weight_side, input_side);
+    }
+}
+
+/// Runs `a` and `b`, side by side when `par` allows two threads or more. Each GEMM in them runs
+/// on one thread, so the results are the same bits either way.
+fn side_by_side(par: Par, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    match par {
+        Par::Rayon(n) if n.get() > 1 => {
+            rayon::join(a, b);
+        }
+        _ => {
+            a();
+            b();
+        }
+    }
+}
+
+/// Entries per pass of [`mix_sets`] and [`spread_sets`]: every array's slice of a pass stays in
+/// the L1 cache, so each weight set is read from memory once for all the groups.
+const MIX_CHUNK: usize = 512;
+
+/// Writes, for each of `points`, its blend of the `k` sets (each `len` long) of `src` into
+/// `dst` (`points.len() * len`), summing the four terms in the order the runtime mixes outputs.
+fn mix_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
+    for start in (0..len).step_by(MIX_CHUNK) {
+        let end = (start + MIX_CHUNK).min(len);
+        for (g, cps) in points.iter().enumerate() {
+            let [c0, c1, c2, c3] = cps.weights.map(T::from_f32);
+            let [s0, s1, s2, s3] = cps
+                .indices
+                .map(|i| &src[usize::from(i) * len + start..usize::from(i) * len + end]);
+            let d = &mut dst[g * len + start..g * len + end];
+            for ((((d, &a0), &a1), &a2), &a3) in d.iter_mut().zip(s0).zip(s1).zip(s2).zip(s3) {
+                *d = ((c0 * a0 + c1 * a1) + c2 * a2) + c3 * a3;
+            }
+        }
+    }
+}
+
+/// The transpose of [`mix_sets`]: adds each group's gradient (`src`, `points.len() * len`),
+/// scaled by its coefficients, into the `k` sets of `dst`, group by group.
+fn spread_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
+    for start in (0..len).step_by(MIX_CHUNK) {
+        let end = (start + MIX_CHUNK).min(len);
+        for (g, cps) in points.iter().enumerate() {
+            let s = &src[g * len + start..g * len + end];
+            for (&i, &c) in cps.indices.iter().zip(&cps.weights) {
+                let (i, c) = (usize::from(i), T::from_f32(c));
+                let d = &mut dst[i * len + start..i * len + end];
+                for (d, &v) in d.iter_mut().zip(s) {
+                    *d += c * v;
+                }
+            }
         }
     }
 }

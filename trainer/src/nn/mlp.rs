@@ -32,23 +32,60 @@ pub struct Mlp<T> {
 #[derive(Debug, Clone, Default)]
 pub struct MlpCache<T> {
     batch: usize,
+    /// Mix phase-functioned layers by phase group ([`PhaseMix::grouped`]).
+    by_phase: bool,
     mix: Option<PhaseMix>,
-    /// `acts[0]` is the staged input, `acts[l + 1]` the output of layer `l`.
+    /// `acts[0]` is the staged input, `acts[l + 1]` the output of layer `l` (rows in the mix's
+    /// order).
     acts: Vec<Vec<T>>,
-    scratch: Vec<T>,
+    /// The outputs in batch order, when the mix reorders rows.
+    outputs: Vec<T>,
+    /// One per layer, kept from the forward to the backward pass.
+    scratch: Vec<Vec<T>>,
     grad: Vec<T>,
     grad_next: Vec<T>,
 }
 
 impl<T: Scalar> MlpCache<T> {
-    /// The outputs of the last forward pass.
-    pub fn outputs(&self) -> &[T] {
-        self.acts.last().map_or(&[], |v| v.as_slice())
+    /// A cache whose passes mix phase-functioned layers by phase group when that is cheaper
+    /// ([`PhaseMix::grouped`]): for batches labelled by a phase estimator, whose few phases
+    /// repeat. The default mixes every sample's control points on its own.
+    pub fn grouping_phases() -> Self {
+        MlpCache {
+            by_phase: true,
+            ..Self::default()
+        }
     }
 
-    /// The staged inputs (normalised observation and phase inputs) of the last forward pass.
-    pub fn inputs(&self) -> &[T] {
-        self.acts.first().map_or(&[], |v| v.as_slice())
+    /// The outputs of the last forward pass.
+    pub fn outputs(&self) -> &[T] {
+        match self.mix.as_ref().and_then(PhaseMix::order) {
+            Some(_) => &self.outputs,
+            None => self.acts.last().map_or(&[], |v| v.as_slice()),
+        }
+    }
+
+    /// The phase groups of the last forward pass, when it mixed by group.
+    pub fn phase_groups(&self) -> Option<usize> {
+        match &self.mix {
+            Some(PhaseMix::Grouped { groups, .. }) => Some(groups.len()),
+            _ => None,
+        }
+    }
+}
+
+/// Row `i` of `dst` is row `order[i]` of `src`.
+fn gather_rows<T: Copy>(src: &[T], width: usize, order: &[usize], dst: &mut Vec<T>) {
+    dst.clear();
+    for &r in order {
+        dst.extend_from_slice(&src[r * width..(r + 1) * width]);
+    }
+}
+
+/// Row `order[i]` of `dst` is row `i` of `src`.
+fn scatter_rows<T: Copy>(src: &[T], width: usize, order: &[usize], dst: &mut [T]) {
+    for (row, &r) in src.chunks_exact(width).zip(order) {
+        dst[r * width..(r + 1) * width].copy_from_slice(row);
     }
 }
 
@@ -215,10 +252,21 @@ impl<T: Scalar> Mlp<T> {
         cache: &'c mut MlpCache<T>,
         par: Par,
     ) -> Result<&'c [T], crate::Error> {
-        let mix = PhaseMix::new(self.variant.control_points(), phases)?;
+        let k = self.variant.control_points();
+        let mix = if cache.by_phase {
+            PhaseMix::grouped(k, phases)?
+        } else {
+            PhaseMix::new(k, phases)?
+        };
         cache.acts.resize_with(self.layers.len() + 1, Vec::new);
+        cache.scratch.resize_with(self.layers.len(), Vec::new);
         let mut staged = std::mem::take(&mut cache.acts[0]);
         self.stage(obs, phases, batch, &mut staged)?;
+        if let Some(order) = mix.order() {
+            let width = staged.len() / batch.max(1);
+            gather_rows(&staged, width, order, &mut cache.grad);
+            std::mem::swap(&mut staged, &mut cache.grad);
+        }
         cache.acts[0] = staged;
         let mut at = 0;
         for (l, layer) in self.layers.iter().enumerate() {
@@ -226,8 +274,12 @@ impl<T: Scalar> Mlp<T> {
             let y = &mut rest[0];
             y.resize(batch * layer.outputs, T::from_f32(0.0));
             let p = &self.params[at..at + layer.param_len()];
-            layer.forward(p, &done[l], &mix, &mut cache.scratch, y, par);
+            layer.forward(p, &done[l], &mix, &mut cache.scratch[l], y, par);
             at += layer.param_len();
+        }
+        if let (Some(order), Some(last)) = (mix.order(), cache.acts.last()) {
+            cache.outputs.resize(last.len(), T::from_f32(0.0));
+            scatter_rows(last, self.output_dim(), order, &mut cache.outputs);
         }
         cache.batch = batch;
         cache.mix = Some(mix);
@@ -249,16 +301,31 @@ impl<T: Scalar> Mlp<T> {
         let Some(mix) = cache.mix.take() else { return };
         let mut grad = std::mem::take(&mut cache.grad);
         let mut grad_next = std::mem::take(&mut cache.grad_next);
-        grad.clear();
-        grad.extend_from_slice(d_out);
+        match mix.order() {
+            Some(order) => gather_rows(d_out, self.output_dim(), order, &mut grad),
+            None => {
+                grad.clear();
+                grad.extend_from_slice(d_out);
+            }
+        }
         let mut at = self.params.len();
-        let mut d_in = d_in;
+        // A reordered batch's input gradient is computed in its order, then put back.
+        let mut sorted_d_in = Vec::new();
+        let mut d_in = match (d_in, mix.order()) {
+            (Some(d), Some(_)) => {
+                sorted_d_in.resize(d.len(), T::from_f32(0.0));
+                Some(d)
+            }
+            (d, _) => d,
+        };
         for (l, layer) in self.layers.iter().enumerate().rev() {
             at -= layer.param_len();
             let range = at..at + layer.param_len();
             let dx = if l > 0 {
                 grad_next.resize(batch * layer.inputs, T::from_f32(0.0));
                 Some(grad_next.as_mut_slice())
+            } else if mix.order().is_some() {
+                d_in.is_some().then_some(sorted_d_in.as_mut_slice())
             } else {
                 d_in.take()
             };
@@ -268,12 +335,16 @@ impl<T: Scalar> Mlp<T> {
                 &cache.acts[l + 1],
                 &mut grad,
                 &mix,
-                &mut cache.scratch,
+                &mut cache.scratch[l],
                 grads.as_deref_mut().map(|g| &mut g[range]),
                 dx,
                 par,
             );
             std::mem::swap(&mut grad, &mut grad_next);
+        }
+        if let (Some(order), Some(d)) = (mix.order(), d_in) {
+            let width = self.layers.first().map_or(0, |l| l.inputs);
+            scatter_rows(&sorted_d_in, width, order, d);
         }
         cache.grad = grad;
         cache.grad_next = grad_next;
