@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::replay::Batch;
-use crate::nn::{gemm_flops, par_from_threads, record_gemms, replay_gemms};
+use crate::nn::{gemm_flops, pair, par_from_threads, record_gemms, replay_gemms};
 use crate::{Error, Result};
 
 /// What `phaserl bench` measures.
@@ -42,7 +42,7 @@ pub struct BenchArgs {
     /// Batch sizes.
     #[arg(long, value_delimiter = ',', default_value = "64,256")]
     batch: Vec<usize>,
-    /// Thread counts.
+    /// Thread counts (update and ddpg-train: 2 runs the passes side by side on a helper thread).
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     threads: Vec<usize>,
     /// Observation width (Hopper: 11).
@@ -144,9 +144,17 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
     };
     let data = random_batch(batch, a.obs, a.act, 2);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-    let updates_per_s = median_rate(a.rounds, a.updates, fresh, |d| {
-        d.update(&data, &mut rng, par).map(drop)
-    })?;
+    let mut timed = || {
+        median_rate(a.rounds, a.updates, fresh, |d| {
+            d.update(&data, &mut rng, par).map(drop)
+        })
+    };
+    // Two threads: one helper serves every update, as in training.
+    let updates_per_s = if threads > 1 {
+        pair::with_helper(timed)?
+    } else {
+        timed()?
+    };
 
     let mut ddpg = fresh()?;
     let (_, shapes) = record_gemms(|| ddpg.update(&data, &mut rng, par));
@@ -188,6 +196,7 @@ struct TrainRow {
     env: String,
     steps: u64,
     updates_per_step: u32,
+    threads: usize,
     steps_per_s: f64,
 }
 
@@ -250,6 +259,7 @@ fn q_train(a: &BenchArgs, recurrent: bool) -> Result<()> {
             env: env.name(),
             steps: a.steps,
             updates_per_step: spec.dqn.updates_per_step,
+            threads: 1,
             steps_per_s: rate,
         };
         emit(a.json, &row, || {
@@ -401,44 +411,50 @@ fn actor_critic_train(a: &BenchArgs) -> Result<()> {
         low: 1.0,
         high: 1.3,
     };
+    if a.threads.contains(&0) {
+        return Err(Error::Usage("--threads must be positive".into()));
+    }
     if !a.json {
         println!(
-            "DDPG and TD3 training on {}: environment steps per second with learning (one update per step, 1 thread), {} steps per run, median of {} runs",
+            "DDPG and TD3 training on {}: environment steps per second with learning (one update per step), {} steps per run, median of {} runs",
             body.name(),
             a.steps,
             a.rounds
         );
-        println!("| learner | variant | steps/s |");
-        println!("|---|---|---|");
+        println!("| learner | variant | threads | steps/s |");
+        println!("|---|---|---|---|");
     }
     for learner in [Learner::Ddpg, Learner::Td3] {
         for variant in VARIANTS {
-            let config = ActorCriticConfig::of(learner);
-            let warm = config.learning_starts;
-            let setup = || -> Result<_> {
-                let mut env = Locomotion::new(body, 1, Some(estimator))?;
-                let mut t =
-                    ActorCriticTraining::new(&mut env, variant, config, 1, crate::nn::Par::Seq)?;
-                t.run(&mut env, warm, |_| {})?;
-                Ok((env, t))
-            };
-            let rate = median_rate(a.rounds, 1, setup, |(env, t)| {
-                t.run(env, warm + a.steps, |_| {})
-            })? * a.steps as f64;
-            let row = TrainRow {
-                algorithm: learner.name(),
-                variant: variant.name(),
-                env: body.name().into(),
-                steps: a.steps,
-                updates_per_step: 1,
-                steps_per_s: rate,
-            };
-            emit(a.json, &row, || {
-                println!(
-                    "| {} | {} | {:.1} |",
-                    row.algorithm, row.variant, row.steps_per_s
-                );
-            })?;
+            for &threads in &a.threads {
+                let config = ActorCriticConfig::of(learner);
+                let warm = config.learning_starts;
+                let setup = || -> Result<_> {
+                    let mut env = Locomotion::new(body, 1, Some(estimator))?;
+                    let par = par_from_threads(threads);
+                    let mut t = ActorCriticTraining::new(&mut env, variant, config, 1, par)?;
+                    t.run(&mut env, warm, |_| {})?;
+                    Ok((env, t))
+                };
+                let rate = median_rate(a.rounds, 1, setup, |(env, t)| {
+                    t.run(env, warm + a.steps, |_| {})
+                })? * a.steps as f64;
+                let row = TrainRow {
+                    algorithm: learner.name(),
+                    variant: variant.name(),
+                    env: body.name().into(),
+                    steps: a.steps,
+                    updates_per_step: 1,
+                    threads,
+                    steps_per_s: rate,
+                };
+                emit(a.json, &row, || {
+                    println!(
+                        "| {} | {} | {} | {:.1} |",
+                        row.algorithm, row.variant, row.threads, row.steps_per_s
+                    );
+                })?;
+            }
         }
     }
     Ok(())

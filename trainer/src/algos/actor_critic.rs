@@ -13,7 +13,7 @@ use crate::algos::dqn::EpisodeRecord;
 use crate::algos::noise::{Exploration, Noise};
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment};
-use crate::nn::{MlpCache, Par};
+use crate::nn::{MlpCache, Par, pair};
 use crate::policy_file::{self, PolicyMeta};
 use crate::{Error, Result};
 
@@ -201,6 +201,21 @@ impl ActorCriticTraining {
     /// Trains until `until` environment steps are done, calling `on_episode` after every
     /// finished episode.
     pub fn run<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        until: u64,
+        on_episode: impl FnMut(&EpisodeRecord),
+    ) -> Result<()> {
+        match self.par {
+            // The updates' side-by-side passes need a helper thread; one serves the whole run.
+            Par::Rayon(n) if n.get() > 1 => {
+                pair::with_helper(|| self.run_steps(env, until, on_episode))
+            }
+            _ => self.run_steps(env, until, on_episode),
+        }
+    }
+
+    fn run_steps<E: Environment + ?Sized>(
         &mut self,
         env: &mut E,
         until: u64,

@@ -13,12 +13,11 @@
 use phaserl_export::{Activation, Variant};
 use rand::Rng;
 use rand::rngs::Xoshiro256PlusPlus;
-use rayon::prelude::*;
 
 use crate::Result;
 use crate::algos::noise::standard_normal;
 use crate::algos::replay::Batch;
-use crate::nn::{Adam, Mlp, MlpCache, Par};
+use crate::nn::{Adam, Mlp, MlpCache, Par, pair};
 
 /// DDPG's (or TD3's) hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,45 +144,44 @@ impl Critic {
             .forward(&c.joined, phases, batch, &mut c.head, par)
     }
 
-    /// Backward from `d_q`; adds parameter gradients (body then head) when `grads` is given, and
-    /// returns the gradient with respect to the actions in `d_actions`.
+    /// Backward from `d_q`, adding parameter gradients (body then head) to `grads`.
     fn backward(
         &self,
         c: &mut CriticCache,
         d_q: &[f32],
-        grads: Option<(&mut [f32], &mut [f32])>,
-        d_actions: Option<&mut Vec<f32>>,
+        (g_body, g_head): (&mut [f32], &mut [f32]),
         par: Par,
     ) {
         let batch = d_q.len();
         let width = self.head.layers()[0].inputs;
         c.d_joined.resize(batch * width, 0.0);
         let hw = self.body.output_dim();
-        match grads {
-            Some((g_body, g_head)) => {
-                self.head
-                    .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
-                let d_h: Vec<f32> = c
-                    .d_joined
-                    .chunks_exact(width)
-                    .flat_map(|r| r[..hw].iter().copied())
-                    .collect();
-                self.body
-                    .backward(&mut c.body, &d_h, Some(g_body), None, par);
-            }
-            // Only the action gradient is wanted: no parameter-gradient GEMMs at all.
-            None => self
-                .head
-                .backward(&mut c.head, d_q, None, Some(&mut c.d_joined), par),
-        }
-        if let Some(d_a) = d_actions {
-            d_a.clear();
-            d_a.extend(
-                c.d_joined
-                    .chunks_exact(width)
-                    .flat_map(|r| r[hw..].iter().copied()),
-            );
-        }
+        self.head
+            .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
+        let d_h: Vec<f32> = c
+            .d_joined
+            .chunks_exact(width)
+            .flat_map(|r| r[..hw].iter().copied())
+            .collect();
+        self.body
+            .backward(&mut c.body, &d_h, Some(g_body), None, par);
+    }
+
+    /// The gradient of `d_q . Q` with respect to the actions alone (what the actor step
+    /// follows): only the action's columns of the head's input gradient, and no parameter
+    /// gradients at all.
+    fn action_gradient(
+        &self,
+        c: &mut CriticCache,
+        d_q: &[f32],
+        d_actions: &mut Vec<f32>,
+        par: Par,
+    ) {
+        let width = self.head.layers()[0].inputs;
+        let hw = self.body.output_dim();
+        d_actions.resize(d_q.len() * (width - hw), 0.0);
+        self.head
+            .input_gradient_from(&mut c.head, d_q, hw, d_actions, par);
     }
 }
 
@@ -235,15 +233,11 @@ struct Networks {
     critic_targets: Vec<Critic>,
 }
 
-/// Runs `a` and `b`, side by side when `parallel`. Each is the same sequential work either
-/// way, so the results never depend on the thread count.
-fn both<A: Send, B: Send>(
-    parallel: bool,
-    a: impl FnOnce() -> A + Send,
-    b: impl FnOnce() -> B + Send,
-) -> (A, B) {
+/// Runs `a` and `b`, side by side on [`pair`]'s helper when `parallel`. Each is the same
+/// sequential work either way, so the results never depend on the thread count.
+fn both<A, B: Send>(parallel: bool, a: impl FnOnce() -> A, b: impl FnOnce() -> B + Send) -> (A, B) {
     if parallel {
-        rayon::join(a, b)
+        pair::join(a, b)
     } else {
         (a(), b())
     }
@@ -297,7 +291,8 @@ fn td_targets(
 
 /// DDPG's (or TD3's) networks and their optimisers.
 ///
-/// An update with `Par::Rayon(2)` or more runs independent passes side by side: the target
+/// An update with `Par::Rayon(2)` or more runs independent passes side by side on a spinning
+/// helper thread ([`pair`]): the target
 /// networks' bootstrap beside the online critics' (and the actor's) forward passes, the twin
 /// critics' backward passes, and within each layer's backward pass the weight-gradient GEMM
 /// beside the input-gradient one. Every GEMM itself runs on one thread and every sum keeps its
@@ -317,19 +312,18 @@ pub struct Ddpg {
 
 /// `target += tau (online - target)`, elementwise (so splitting it over threads changes nothing).
 fn soft_update(target: &mut [f32], online: &[f32], tau: f32, threads: usize) {
-    let chunk = target.len().div_ceil(threads.max(1)).max(1);
-    let part = |(t, o): (&mut [f32], &[f32])| {
+    let part = |t: &mut [f32], o: &[f32]| {
         for (t, &o) in t.iter_mut().zip(o) {
             *t += tau * (o - *t);
         }
     };
     if threads <= 1 {
-        part((target, online));
+        part(target, online);
     } else {
-        target
-            .par_chunks_mut(chunk)
-            .zip(online.par_chunks(chunk))
-            .for_each(part);
+        let half = target.len() / 2;
+        let (t0, t1) = target.split_at_mut(half);
+        let (o0, o1) = online.split_at(half.min(online.len()));
+        pair::join(|| part(t0, o0), || part(t1, o1));
     }
 }
 
@@ -438,9 +432,8 @@ impl Ddpg {
     /// the step. `rng` draws TD3's target noise (DDPG draws nothing).
     pub fn update(&mut self, batch: &Batch, rng: &mut Xoshiro256PlusPlus, par: Par) -> Result<f32> {
         if threads_of(par) > 1 {
-            // On a pool thread, the update's many small joins stay within the pool instead of
-            // each waking it from outside.
-            rayon::scope(|_| self.step(batch, rng, par))
+            // A caller's helper (a training loop's) if there is one, else one for this update.
+            pair::with_helper(|| self.step(batch, rng, par))
         } else {
             self.step(batch, rng, par)
         }
@@ -536,13 +529,7 @@ impl Ddpg {
                 body.resize(critic.body.params().len(), 0.0);
                 head.clear();
                 head.resize(critic.head.params().len(), 0.0);
-                critic.backward(
-                    cache,
-                    &d_q,
-                    Some((body.as_mut_slice(), head.as_mut_slice())),
-                    None,
-                    par,
-                );
+                critic.backward(cache, &d_q, (body.as_mut_slice(), head.as_mut_slice()), par);
             };
         match (
             &net.critics[..],
@@ -574,7 +561,6 @@ impl Ddpg {
             return Ok(loss);
         }
 
-        // The actor: ascend Q_1(s, mu(s)); only the action gradient flows back from the critic.
         let net = &self.net;
         let critic = &net.critics[0];
         critic.forward(
@@ -582,10 +568,10 @@ impl Ddpg {
             &w.actions,
             &batch.phases,
             &mut w.critics[0],
-            Par::Seq,
+            par,
         )?;
         let d_q = vec![-scale; n];
-        critic.backward(&mut w.critics[0], &d_q, None, Some(&mut w.d_actions), par);
+        critic.action_gradient(&mut w.critics[0], &d_q, &mut w.d_actions, par);
         w.actor_grads.clear();
         w.actor_grads.resize(net.actor.params().len(), 0.0);
         net.actor.backward(
@@ -679,7 +665,7 @@ mod tests {
                 .forward(&b.obs, &b.actions, &b.phases, &mut cache, Par::Seq)
                 .unwrap();
             let mut d_a = Vec::new();
-            critic.backward(&mut cache, &[1.0; 6], None, Some(&mut d_a), Par::Seq);
+            critic.action_gradient(&mut cache, &[1.0; 6], &mut d_a, Par::Seq);
             let eps = 1e-3f32;
             for j in 0..b.actions.len() {
                 let q_at = |delta: f32| {

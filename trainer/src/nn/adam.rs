@@ -49,9 +49,8 @@ impl<T: Scalar> Adam<T> {
     }
 
     /// One update of `params` along `-grads`, bias-corrected as in the paper. Elementwise, so
-    /// spreading it over `threads` threads gives the same bits as one.
+    /// splitting it over two threads (`threads > 1`) gives the same bits as one.
     pub fn step(&mut self, params: &mut [T], grads: &[T], threads: usize) {
-        use rayon::prelude::*;
         self.t += 1;
         let t = self.t as i32;
         let c = AdamStep {
@@ -68,16 +67,13 @@ impl<T: Scalar> Adam<T> {
             c.apply(params, grads, &mut self.m, &mut self.v);
             return;
         }
-        let chunk = params.len().div_ceil(threads).max(1);
-        params
-            .par_chunks_mut(chunk)
-            .zip(grads.par_chunks(chunk))
-            .zip(
-                self.m
-                    .par_chunks_mut(chunk)
-                    .zip(self.v.par_chunks_mut(chunk)),
-            )
-            .for_each(|((p, g), (m, v))| c.apply(p, g, m, v));
+        // Two halves, the second on `pair`'s helper when there is one.
+        let half = params.len() / 2;
+        let (p0, p1) = params.split_at_mut(half);
+        let (g0, g1) = grads.split_at(half);
+        let (m0, m1) = self.m.split_at_mut(half);
+        let (v0, v1) = self.v.split_at_mut(half);
+        super::pair::join(|| c.apply(p0, g0, m0, v0), || c.apply(p1, g1, m1, v1));
     }
 }
 

@@ -7,7 +7,7 @@ use phaserl_export::Activation;
 use phaserl_runtime::{ControlPoints, PhaseFunction};
 use rand::{Rng, RngExt};
 
-use super::{Scalar, gemm};
+use super::{Scalar, gemm, pair};
 
 /// The spline coefficients of one batch, shared by every layer evaluated at those phases.
 /// Computed by the runtime's [`PhaseFunction`], so trainer and device mix identically.
@@ -241,7 +241,7 @@ impl DenseShape {
             PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
                 z.resize(batch * width, T::from_f32(0.0));
-                gemm::nt(z, x, w, batch, width, self.inputs, false, par);
+                gemm::nt(z, x, w, batch, width, self.inputs, false, Par::Seq);
                 for ((zs, ys), cps) in z
                     .chunks_exact(width)
                     .zip(y.chunks_exact_mut(out))
@@ -286,9 +286,11 @@ impl DenseShape {
                 let (blend_w, blend_b) = z.split_at_mut(blended.len() * set);
                 mix_sets(w, set, &blended, blend_w);
                 mix_sets(b, out, &blended, blend_b);
+                let (blend_w, blend_b) = (&*blend_w, &*blend_b);
                 let mut next_blend = 0;
-                for g in groups {
-                    let (wg, bg) = match g.single {
+                let sets: Vec<(&[T], &[T])> = groups
+                    .iter()
+                    .map(|g| match g.single {
                         Some(i) => (&w[i * set..(i + 1) * set], &b[i * out..(i + 1) * out]),
                         None => {
                             next_blend += 1;
@@ -298,29 +300,56 @@ impl DenseShape {
                                 &blend_b[n * out..(n + 1) * out],
                             )
                         }
-                    };
-                    let rows = g.rows.len();
-                    let yg = &mut y[g.rows.start * out..g.rows.end * out];
-                    let xg = &x[g.rows.start * self.inputs..g.rows.end * self.inputs];
-                    gemm::nt(yg, xg, wg, rows, out, self.inputs, false, par);
-                    for row in yg.chunks_exact_mut(out) {
-                        for (v, &bo) in row.iter_mut().zip(bg) {
-                            *v += bo;
+                    })
+                    .collect();
+                self.rows_side_by_side(par, batch, y, |y, rows| {
+                    for (g, &(wg, bg)) in groups.iter().zip(&sets) {
+                        let (lo, hi) = (g.rows.start.max(rows.start), g.rows.end.min(rows.end));
+                        if lo < hi {
+                            let yg = &mut y[(lo - rows.start) * out..(hi - rows.start) * out];
+                            self.affine(&x[lo * self.inputs..hi * self.inputs], wg, bg, yg);
                         }
-                        activate_all(self.activation, row);
                     }
-                }
+                });
             }
-            _ => {
-                gemm::nt(y, x, w, batch, out, self.inputs, false, par);
-                for row in y.chunks_exact_mut(out).take(batch) {
-                    for (v, &bo) in row.iter_mut().zip(b) {
-                        *v += bo;
-                    }
-                    activate_all(self.activation, row);
-                }
-            }
+            _ => self.rows_side_by_side(par, batch, y, |y, rows| {
+                self.affine(
+                    &x[rows.start * self.inputs..rows.end * self.inputs],
+                    w,
+                    b,
+                    y,
+                );
+            }),
         }
+    }
+
+    /// `y = act(x W^T + b)` for the rows of `x`, one weight set.
+    fn affine<T: Scalar>(&self, x: &[T], w: &[T], b: &[T], y: &mut [T]) {
+        let (out, rows) = (self.outputs, x.len() / self.inputs);
+        gemm::nt(y, x, w, rows, out, self.inputs, false, Par::Seq);
+        for row in y.chunks_exact_mut(out) {
+            for (v, &bo) in row.iter_mut().zip(b) {
+                *v += bo;
+            }
+            activate_all(self.activation, row);
+        }
+    }
+
+    /// Runs `f` on the output rows of a batch: on both halves side by side when `par` allows
+    /// two threads (a row's values do not depend on which other rows share its GEMM).
+    fn rows_side_by_side<T: Scalar>(
+        &self,
+        par: Par,
+        batch: usize,
+        y: &mut [T],
+        f: impl Fn(&mut [T], Range<usize>) + Sync,
+    ) {
+        let half = batch / 2;
+        if half == 0 || !matches!(par, Par::Rayon(n) if n.get() > 1) {
+            return f(&mut y[..batch * self.outputs], 0..batch);
+        }
+        let (top, bottom) = y[..batch * self.outputs].split_at_mut(half * self.outputs);
+        side_by_side(par, || f(top, 0..half), || f(bottom, half..batch));
     }
 
     /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
@@ -328,6 +357,7 @@ impl DenseShape {
     /// only needs the input gradient, like DDPG's actor step through the critic, skips their
     /// GEMM); the input gradient is written to `dx` when asked for. `dz` is the `z` the forward
     /// pass used.
+    #[allow(clippy::too_many_arguments)]
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
@@ -340,6 +370,26 @@ impl DenseShape {
         dx: Option<&mut [T]>,
         par: Par,
     ) {
+        self.backward_from(params, x, y, dy, mix, dz, grads, dx, 0, par);
+    }
+
+    /// [`Self::backward`] with the input gradient only for inputs `dx_from..` (`dx` is
+    /// `batch x (inputs - dx_from)`): DDPG's actor step wants the critic's gradient with respect
+    /// to the action, which enters last, and nothing else.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_from<T: Scalar>(
+        &self,
+        params: &[T],
+        x: &[T],
+        y: &[T],
+        dy: &mut [T],
+        mix: &PhaseMix,
+        dz: &mut Vec<T>,
+        grads: Option<&mut [T]>,
+        dx: Option<&mut [T]>,
+        dx_from: usize,
+        par: Par,
+    ) {
         let batch = x.len() / self.inputs;
         let out = self.outputs;
         scale_by_act_grad(self.activation, &mut dy[..batch * out], y);
@@ -348,7 +398,7 @@ impl DenseShape {
         if let PhaseMix::Grouped { groups, .. } = mix
             && self.control_points > 1
         {
-            self.backward_grouped(w, x, dy, groups, dz, grads, dx, par);
+            self.backward_grouped(w, x, dy, groups, dz, grads, dx, dx_from, par);
             return;
         }
         let (dz, width): (&[T], usize) = match mix {
@@ -404,7 +454,7 @@ impl DenseShape {
             },
             || {
                 if let Some(dx) = dx {
-                    gemm::nn(dx, dz, w, batch, inputs, width, false, Par::Seq);
+                    gemm::nn_from(dx, dz, w, batch, inputs, dx_from, width, false, Par::Seq);
                 }
             },
         );
@@ -423,6 +473,7 @@ impl DenseShape {
         scratch: &mut Vec<T>,
         grads: Option<(&mut [T], &mut [T])>,
         dx: Option<&mut [T]>,
+        dx_from: usize,
         par: Par,
     ) {
         let (out, inputs) = (self.outputs, self.inputs);
@@ -494,20 +545,31 @@ impl DenseShape {
                     Some(n) => &blend_w[n * set..(n + 1) * set],
                 };
                 let dyg = &dy[g.rows.start * out..g.rows.end * out];
-                let dxg = &mut dx[g.rows.start * inputs..g.rows.end * inputs];
-                gemm::nn(dxg, dyg, wg, g.rows.len(), inputs, out, false, Par::Seq);
+                let wide = inputs - dx_from;
+                let dxg = &mut dx[g.rows.start * wide..g.rows.end * wide];
+                gemm::nn_from(
+                    dxg,
+                    dyg,
+                    wg,
+                    g.rows.len(),
+                    inputs,
+                    dx_from,
+                    out,
+                    false,
+                    Par::Seq,
+                );
             }
         };
         side_by_side(par, weight_side, input_side);
     }
 }
 
-/// Runs `a` and `b`, side by side when `par` allows two threads or more. Each GEMM in them runs
-/// on one thread, so the results are the same bits either way.
+/// Runs `a` and `b`, side by side on [`pair`]'s helper when `par` allows two threads. Each GEMM
+/// in them runs on one thread, so the results are the same bits either way.
 fn side_by_side(par: Par, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     match par {
         Par::Rayon(n) if n.get() > 1 => {
-            rayon::join(a, b);
+            pair::join(a, b);
         }
         _ => {
             a();

@@ -161,3 +161,27 @@ pub(crate) fn nn<T: Scalar>(
     let b = MatRef::from_row_major_slice(b, k, n);
     faer::linalg::matmul::matmul(c, accum(add), a, b, T::from_f32(1.0), par);
 }
+
+/// `C (m x (n - from)) (+)= A (m x k) * B[:, from..]`, with `B` stored `k x n`: the trailing
+/// columns of a product, each computed exactly as the whole product computes it.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn nn_from<T: Scalar>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    n: usize,
+    from: usize,
+    k: usize,
+    add: bool,
+    par: Par,
+) {
+    if from == 0 {
+        return nn(c, a, b, m, n, k, add, par);
+    }
+    note(GemmKind::Nn, m, n - from, k);
+    let c = MatMut::from_row_major_slice_mut(c, m, n - from);
+    let a = MatRef::from_row_major_slice(a, m, k);
+    let b = MatRef::from_row_major_slice(b, k, n).subcols(from, n - from);
+    faer::linalg::matmul::matmul(c, accum(add), a, b, T::from_f32(1.0), par);
+}

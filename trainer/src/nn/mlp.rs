@@ -293,8 +293,34 @@ impl<T: Scalar> Mlp<T> {
         &self,
         cache: &mut MlpCache<T>,
         d_out: &[T],
+        grads: Option<&mut [T]>,
+        d_in: Option<&mut [T]>,
+        par: Par,
+    ) {
+        self.backward_from(cache, d_out, grads, d_in, 0, par);
+    }
+
+    /// The gradient with respect to the staged inputs `from..` only (`d_in` is
+    /// `batch x (inputs - from)`), and no parameter gradients: what DDPG's actor step needs of
+    /// the critic's head, whose last inputs are the action.
+    pub fn input_gradient_from(
+        &self,
+        cache: &mut MlpCache<T>,
+        d_out: &[T],
+        from: usize,
+        d_in: &mut [T],
+        par: Par,
+    ) {
+        self.backward_from(cache, d_out, None, Some(d_in), from, par);
+    }
+
+    fn backward_from(
+        &self,
+        cache: &mut MlpCache<T>,
+        d_out: &[T],
         mut grads: Option<&mut [T]>,
         d_in: Option<&mut [T]>,
+        from: usize,
         par: Par,
     ) {
         let batch = cache.batch;
@@ -329,7 +355,7 @@ impl<T: Scalar> Mlp<T> {
             } else {
                 d_in.take()
             };
-            layer.backward(
+            layer.backward_from(
                 &self.params[range.clone()],
                 &cache.acts[l],
                 &cache.acts[l + 1],
@@ -338,12 +364,13 @@ impl<T: Scalar> Mlp<T> {
                 &mut cache.scratch[l],
                 grads.as_deref_mut().map(|g| &mut g[range]),
                 dx,
+                if l == 0 { from } else { 0 },
                 par,
             );
             std::mem::swap(&mut grad, &mut grad_next);
         }
         if let (Some(order), Some(d)) = (mix.order(), d_in) {
-            let width = self.layers.first().map_or(0, |l| l.inputs);
+            let width = self.layers.first().map_or(0, |l| l.inputs) - from;
             scatter_rows(&sorted_d_in, width, order, d);
         }
         cache.grad = grad;

@@ -15,6 +15,7 @@ mod dense;
 mod gemm;
 mod gru;
 mod mlp;
+pub mod pair;
 mod recurrent;
 mod scalar;
 
