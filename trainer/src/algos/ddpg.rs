@@ -649,39 +649,59 @@ mod tests {
     }
 
     /// The critic's gradient with respect to the action (what the actor step follows) against
-    /// central finite differences of the critic's output.
+    /// central finite differences of the critic's output: plain, per-sample mixed and (phases
+    /// that repeat) group-mixed layers, on one thread and on two.
     #[test]
     fn critic_action_gradient_matches_finite_differences() {
-        for variant in [
-            Variant::NoPhase,
-            Variant::InputSinCos,
-            Variant::Functioned { control_points: 4 },
+        let tau = std::f32::consts::TAU;
+        for (variant, repeating) in [
+            (Variant::NoPhase, false),
+            (Variant::InputSinCos, false),
+            (Variant::Functioned { control_points: 4 }, false),
+            (Variant::Functioned { control_points: 4 }, true),
         ] {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
             let critic = Critic::new(variant, 3, 2, [24, 12], &mut rng).unwrap();
-            let b = batch(6);
-            let mut cache = CriticCache::grouping_phases();
-            critic
-                .forward(&b.obs, &b.actions, &b.phases, &mut cache, Par::Seq)
-                .unwrap();
-            let mut d_a = Vec::new();
-            critic.action_gradient(&mut cache, &[1.0; 6], &mut d_a, Par::Seq);
-            let eps = 1e-3f32;
-            for j in 0..b.actions.len() {
-                let q_at = |delta: f32| {
-                    let mut a = b.actions.clone();
-                    a[j] += delta;
-                    let mut c = CriticCache::grouping_phases();
+            let n = 16;
+            let mut b = batch(n);
+            if repeating {
+                // Four knots and one phase between two.
+                b.phases = (0..n)
+                    .map(|i| tau * (i % 5) as f32 / 4.0 + 0.1 * (i % 5 / 4) as f32)
+                    .collect();
+            }
+            for par in [Par::Seq, Par::rayon(2)] {
+                let mut cache = CriticCache::grouping_phases();
+                let d_a = pair::with_helper(|| {
                     critic
-                        .forward(&b.obs, &a, &b.phases, &mut c, Par::Seq)
-                        .unwrap()[j / 2]
-                };
-                let numeric = (q_at(eps) - q_at(-eps)) / (2.0 * eps);
-                assert!(
-                    (numeric - d_a[j]).abs() <= 1e-2 * numeric.abs().max(0.1),
-                    "{variant:?} action {j}: {} vs {numeric}",
-                    d_a[j]
+                        .forward(&b.obs, &b.actions, &b.phases, &mut cache, par)
+                        .unwrap();
+                    let mut d_a = Vec::new();
+                    critic.action_gradient(&mut cache, &[1.0; 16], &mut d_a, par);
+                    d_a
+                });
+                assert_eq!(
+                    cache.head.phase_groups().is_some(),
+                    repeating,
+                    "{variant:?}: the mix"
                 );
+                let eps = 1e-3f32;
+                for j in 0..b.actions.len() {
+                    let q_at = |delta: f32| {
+                        let mut a = b.actions.clone();
+                        a[j] += delta;
+                        let mut c = CriticCache::grouping_phases();
+                        critic
+                            .forward(&b.obs, &a, &b.phases, &mut c, Par::Seq)
+                            .unwrap()[j / 2]
+                    };
+                    let numeric = (q_at(eps) - q_at(-eps)) / (2.0 * eps);
+                    assert!(
+                        (numeric - d_a[j]).abs() <= 1e-2 * numeric.abs().max(0.1),
+                        "{variant:?} {par:?} action {j}: {} vs {numeric}",
+                        d_a[j]
+                    );
+                }
             }
         }
     }

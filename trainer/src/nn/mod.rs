@@ -7,6 +7,16 @@
 //! (`dB = dZ^T X`, `dX = dZ B`) where `dZ` scatters each sample's output gradient into its four
 //! blocks. No per-sample weight matrix is ever formed. A plain layer is the case `k = 1`.
 //!
+//! A batch whose phases repeat (a phase estimator gives `n` of them) can instead be mixed by
+//! phase group ([`PhaseMix::grouped`], asked for with [`MlpCache::grouping_phases`]): the rows
+//! of each group share one weight set, the control point itself on a knot or the four blended
+//! once, so a layer costs about one plain GEMM. DDPG and TD3 mix this way; DQN and DRQN mix per
+//! sample.
+//!
+//! With `Par::Rayon(2)` the independent halves of a pass (the weight- and input-gradient GEMMs
+//! of a backward pass, the two halves of a forward pass's rows) run side by side on [`pair`]'s
+//! helper thread; every GEMM runs on one thread, so the bits do not depend on the thread count.
+//!
 //! Parameters live in one flat vector per network, in exactly the order of the policy file's
 //! payload, so export, Adam and target-network updates are single passes over a slice.
 
