@@ -429,7 +429,8 @@ struct ActorCriticArgs {
     /// DDPG/TD3: soft target update rate.
     #[arg(long)]
     tau: Option<f32>,
-    /// DDPG/TD3: threads each update's batch is split over (results depend on the count).
+    /// DDPG/TD3: 2 runs each update's independent passes side by side on a second core (the
+    /// results are the same bits at any count).
     #[arg(long, default_value_t = 1)]
     threads: usize,
 }

@@ -213,10 +213,11 @@ fn fine_tune_start_equals_the_plain_networks_at_every_phase() {
 }
 
 /// The whole fine-tune protocol on Hopper, shrunk: np, thresholds from its motion (stored in the
-/// policy), the switch, the phase part. Twice with the same seed: the same bytes and log.
+/// policy), the switch, the phase part. Twice with the same seed, on one thread and on two: the
+/// same bytes and log.
 #[test]
 fn hopper_fine_tune_runs_are_deterministic_and_carry_their_estimator() {
-    let spec = |seed| {
+    let spec = |seed, threads| {
         let mut config = small(Learner::Ddpg);
         config.learning_starts = 100;
         LocomotionSpec {
@@ -227,11 +228,11 @@ fn hopper_fine_tune_runs_are_deterministic_and_carry_their_estimator() {
             seed,
             estimator: None,
             config,
-            threads: 1,
+            threads,
         }
     };
-    let a = locomotion::train(&spec(5), |_| {}).unwrap();
-    let b = locomotion::train(&spec(5), |_| {}).unwrap();
+    let a = locomotion::train(&spec(5, 1), |_| {}).unwrap();
+    let b = locomotion::train(&spec(5, 2), |_| {}).unwrap();
     assert_eq!(a.policy, b.policy);
     assert_eq!(a.episodes, b.episodes);
     // Episodes end on both sides of the switch at 350 steps, none after the 500th.
@@ -258,7 +259,7 @@ fn hopper_fine_tune_runs_are_deterministic_and_carry_their_estimator() {
     let s = env.step(Action::Continuous(a));
     assert!(s.reward.is_finite());
     // S and L need thresholds for the variants that read the phase.
-    let mut s = spec(5);
+    let mut s = spec(5, 1);
     s.protocol = Protocol::Short;
     assert!(locomotion::train(&s, |_| {}).is_err());
 }

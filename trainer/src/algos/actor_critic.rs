@@ -116,8 +116,9 @@ pub struct ActorCriticTraining {
 }
 
 impl ActorCriticTraining {
-    /// Fresh `variant` networks for `env`, everything random drawn from `seed`; `par` splits
-    /// each update's batch over threads (results depend on the thread count, not on timing).
+    /// Fresh `variant` networks for `env`, everything random drawn from `seed`; with `par` at two
+    /// threads or more each update runs its independent passes side by side (the results are
+    /// the same bits at every thread count).
     pub fn new<E: Environment + ?Sized>(
         env: &mut E,
         variant: Variant,

@@ -66,7 +66,7 @@ fn replay_one(s: &GemmShape, (c, a, b): &mut (Vec<f32>, Vec<f32>, Vec<f32>), par
 
 /// Calls faer on `shapes` once, with buffers prepared by the caller (`bufs[i]` = `(c, a, b)`).
 /// With `threads > 1` the calls are dealt round-robin to that many threads, each running its
-/// share sequentially, the way a sharded update runs them.
+/// share sequentially: what faer alone does with the update's GEMMs spread over threads.
 pub fn replay_gemms(
     shapes: &[GemmShape],
     bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)],

@@ -63,26 +63,50 @@ pub fn with_helper<R>(f: impl FnOnce() -> R) -> R {
     })
 }
 
+impl Slot {
+    /// Claims a READY job and runs it on this thread, noting a panic; false if there was none
+    /// to claim.
+    fn run_ready(&self) -> bool {
+        if self
+            .state
+            .compare_exchange(READY, RUNNING, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            return false;
+        }
+        if let Some(job) = self.job.get() {
+            // SAFETY: the publisher keeps the closure alive and untouched until the slot is
+            // DONE or it has claimed the job itself (see `join`).
+            let ok = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() }));
+            self.panicked.set(ok.is_err());
+        }
+        true
+    }
+}
+
+/// One wait of a spin loop: a pause instruction at first, then yielding the core, so that a
+/// machine with more busy threads than cores still lets the thread being waited for run.
+fn relax(spins: &mut u32) {
+    if *spins < 1 << 10 {
+        *spins += 1;
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+}
+
 fn serve(slot: &Slot) {
+    let mut spins = 0;
     loop {
         match slot.state.load(Ordering::Acquire) {
             READY => {
-                if slot
-                    .state
-                    .compare_exchange(READY, RUNNING, Ordering::Acquire, Ordering::Relaxed)
-                    .is_ok()
-                {
-                    if let Some(job) = slot.job.get() {
-                        // SAFETY: the publisher keeps the closure alive and untouched until it
-                        // sees DONE (see `join`).
-                        let ok = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() }));
-                        slot.panicked.set(ok.is_err());
-                    }
+                if slot.run_ready() {
                     slot.state.store(DONE, Ordering::Release);
                 }
+                spins = 0;
             }
             CLOSED => return,
-            _ => std::hint::spin_loop(),
+            _ => relax(&mut spins),
         }
     }
 }
@@ -121,25 +145,13 @@ where
     impl Drop for Wait<'_> {
         fn drop(&mut self) {
             let s = self.0;
+            let mut spins = 0;
             loop {
                 match s.state.load(Ordering::Acquire) {
                     DONE => break,
                     // Not yet taken: take it back and run it here.
-                    READY => {
-                        if s.state
-                            .compare_exchange(READY, RUNNING, Ordering::Acquire, Ordering::Relaxed)
-                            .is_ok()
-                        {
-                            if let Some(job) = s.job.get() {
-                                // SAFETY: claimed by this thread; the closure is alive.
-                                let ok =
-                                    panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() }));
-                                s.panicked.set(ok.is_err());
-                            }
-                            break;
-                        }
-                    }
-                    _ => std::hint::spin_loop(),
+                    READY if s.run_ready() => break,
+                    _ => relax(&mut spins),
                 }
             }
             s.job.set(None);
@@ -150,7 +162,7 @@ where
     let ra = a();
     drop(wait);
     if slot.panicked.replace(false) {
-        panic!("a closure given to pair::join panicked on the helper thread");
+        panic!("the second closure given to pair::join panicked");
     }
     match rb {
         Some(rb) => (ra, rb),
@@ -184,6 +196,12 @@ mod tests {
         let alone = work();
         assert_eq!(alone.0, (0..500).sum::<u64>());
         assert!(with_helper(|| (0..200).all(|_| work() == alone)));
+    }
+
+    #[test]
+    #[should_panic(expected = "the second closure given to pair::join panicked")]
+    fn a_panic_on_the_helper_reaches_the_caller() {
+        with_helper(|| join(|| 1, || -> u32 { panic!("boom") }));
     }
 
     #[test]
