@@ -61,6 +61,10 @@ pub struct BenchArgs {
     /// ddpg-train: the task (hopper-v5 or walker2d-v5).
     #[arg(long, default_value = "hopper-v5")]
     env: String,
+    /// ddpg-train: only these learners and variants (names as `train` takes them; default
+    /// all), so one row can be timed between a peer's runs.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
     /// Print one JSON line per measurement instead of a table.
     #[arg(long)]
     json: bool,
@@ -424,8 +428,26 @@ fn actor_critic_train(a: &BenchArgs) -> Result<()> {
         println!("| learner | variant | threads | steps/s |");
         println!("|---|---|---|---|");
     }
-    for learner in [Learner::Ddpg, Learner::Td3] {
-        for variant in VARIANTS {
+    let learners = [Learner::Ddpg, Learner::Td3];
+    if let Some(o) = a.only.iter().find(|o| {
+        learners.iter().all(|l| l.name() != o.as_str())
+            && VARIANTS.iter().all(|v| v.name() != o.as_str())
+    }) {
+        return Err(Error::Usage(format!(
+            "--only {o}: neither a learner (ddpg, td3) nor a variant (np, ip, ip-sincos, phase)"
+        )));
+    }
+    let wanted = |name: &str| a.only.is_empty() || a.only.iter().any(|o| o == name);
+    for learner in learners
+        .into_iter()
+        .filter(|l| wanted(l.name()) || a.only.iter().all(|o| o != "ddpg" && o != "td3"))
+    {
+        for variant in VARIANTS.into_iter().filter(|v| {
+            wanted(v.name())
+                || a.only
+                    .iter()
+                    .all(|o| VARIANTS.iter().all(|w| w.name() != o))
+        }) {
             for &threads in &a.threads {
                 let config = ActorCriticConfig::of(learner);
                 let warm = config.learning_starts;
