@@ -233,16 +233,6 @@ struct Networks {
     critic_targets: Vec<Critic>,
 }
 
-/// Runs `a` and `b`, side by side on [`pair`]'s helper when `parallel`. Each is the same
-/// sequential work either way, so the results never depend on the thread count.
-fn both<A, B: Send>(parallel: bool, a: impl FnOnce() -> A, b: impl FnOnce() -> B + Send) -> (A, B) {
-    if parallel {
-        pair::join(a, b)
-    } else {
-        (a(), b())
-    }
-}
-
 /// The bootstrap targets `y = r + gamma (1 - done) min_j Q'_j(s', mu'(s') [+ clipped noise])`.
 #[allow(clippy::too_many_arguments)]
 fn td_targets(
@@ -462,8 +452,7 @@ impl Ddpg {
 
         // The bootstrap targets beside the online critics' Q(s, a) and the actor's mu(s) (the
         // actor does not change before its own step).
-        let od = net.actor.observation_dim();
-        let (bootstrap, online) = both(
+        let (bootstrap, online) = pair::join_if(
             parallel,
             || {
                 td_targets(
@@ -504,7 +493,6 @@ impl Ddpg {
         );
         bootstrap?;
         online?;
-        debug_assert_eq!(batch.obs.len(), n * od);
 
         // Each critic: minimise mean (Q(s, a) - y)^2; twin critics' backward passes side by side.
         let mut loss = 0.0;
@@ -538,7 +526,7 @@ impl Ddpg {
             &mut w.critic_grads[..],
         ) {
             ([c0, c1], [k0, k1], [q0, q1], [g0, g1]) => {
-                both(
+                pair::join_if(
                     parallel,
                     || critic_backward(c0, k0, q0, g0),
                     || critic_backward(c1, k1, q1, g1),

@@ -345,11 +345,11 @@ impl DenseShape {
         f: impl Fn(&mut [T], Range<usize>) + Sync,
     ) {
         let half = batch / 2;
-        if half == 0 || !matches!(par, Par::Rayon(n) if n.get() > 1) {
+        if half == 0 || !two_threads(par) {
             return f(&mut y[..batch * self.outputs], 0..batch);
         }
         let (top, bottom) = y[..batch * self.outputs].split_at_mut(half * self.outputs);
-        side_by_side(par, || f(top, 0..half), || f(bottom, half..batch));
+        pair::join(|| f(top, 0..half), || f(bottom, half..batch));
     }
 
     /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
@@ -445,8 +445,8 @@ impl DenseShape {
             }
         };
         let inputs = self.inputs;
-        side_by_side(
-            par,
+        pair::join_if(
+            two_threads(par),
             || {
                 if let Some((gw, _)) = grads {
                     gemm::tn(gw, dz, x, width, inputs, batch, true, Par::Seq);
@@ -560,22 +560,13 @@ impl DenseShape {
                 );
             }
         };
-        side_by_side(par, weight_side, input_side);
+        pair::join_if(two_threads(par), weight_side, input_side);
     }
 }
 
-/// Runs `a` and `b`, side by side on [`pair`]'s helper when `par` allows two threads. Each GEMM
-/// in them runs on one thread, so the results are the same bits either way.
-fn side_by_side(par: Par, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
-    match par {
-        Par::Rayon(n) if n.get() > 1 => {
-            pair::join(a, b);
-        }
-        _ => {
-            a();
-            b();
-        }
-    }
+/// Whether `par` asks for a second thread: then a pass's independent halves go to [`pair`].
+fn two_threads(par: Par) -> bool {
+    matches!(par, Par::Rayon(n) if n.get() > 1)
 }
 
 /// Entries per pass of [`mix_sets`] and [`spread_sets`]: every array's slice of a pass stays in

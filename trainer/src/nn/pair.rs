@@ -111,6 +111,22 @@ fn serve(slot: &Slot) {
     }
 }
 
+/// [`join`] when `parallel` (a caller's explicit choice, as faer's `Par` is), else `a` then
+/// `b` on this thread. Either way the same work, so the same bits.
+pub fn join_if<A, B, RA, RB>(parallel: bool, a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA,
+    B: FnOnce() -> RB + Send,
+    RB: Send,
+{
+    if parallel {
+        join(a, b)
+    } else {
+        let ra = a();
+        (ra, b())
+    }
+}
+
 /// Runs `a` on this thread and `b` on the helper when there is one, and returns both results;
 /// without a helper, `a` then `b`.
 pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
