@@ -33,6 +33,8 @@ pub enum PhaseMix {
         order: Vec<usize>,
         /// Consecutive row ranges, each sharing one set of coefficients.
         groups: Vec<PhaseGroup>,
+        /// The coefficients of the groups off a knot, in [`GroupSet::Blend`] order.
+        blends: Vec<ControlPoints>,
     },
 }
 
@@ -43,24 +45,27 @@ pub struct PhaseGroup {
     pub points: ControlPoints,
     /// Where the group's rows sit.
     pub rows: Range<usize>,
-    /// The one control point when its coefficient is 1 and the others 0 (a knot).
-    pub single: Option<usize>,
+    /// The weight set the rows use.
+    pub set: GroupSet,
 }
 
-impl PhaseGroup {
-    fn of(points: ControlPoints, rows: Range<usize>) -> Self {
-        let used = &points.weights[..usize::from(points.used)];
-        let single = match used.iter().position(|&c| c == 1.0) {
-            Some(n) if used.iter().filter(|&&c| c == 0.0).count() == used.len() - 1 => {
-                Some(usize::from(points.indices[n]))
-            }
-            _ => None,
-        };
-        PhaseGroup {
-            points,
-            rows,
-            single,
+/// The weight set of a [`PhaseGroup`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GroupSet {
+    /// On a knot (one coefficient 1, the others 0): that control point's own set.
+    Knot(usize),
+    /// Off a knot: the `n`th set the layer blends (the mix's `blends[n]`).
+    Blend(usize),
+}
+
+/// The control point `points` reduce to, when one coefficient is 1 and the others 0.
+fn knot(points: &ControlPoints) -> Option<usize> {
+    let used = &points.weights[..usize::from(points.used)];
+    match used.iter().position(|&c| c == 1.0) {
+        Some(n) if used.iter().filter(|&&c| c == 0.0).count() == used.len() - 1 => {
+            Some(usize::from(points.indices[n]))
         }
+        _ => None,
     }
 }
 
@@ -99,7 +104,7 @@ impl PhaseMix {
             match keys.iter().position(|k| k == cps) {
                 Some(g) => members[g].push(row),
                 None => {
-                    if PhaseGroup::of(*cps, 0..0).single.is_none() {
+                    if knot(cps).is_none() {
                         blended += 1;
                         if 4 * blended >= samples.len() {
                             return Ok(mix);
@@ -112,15 +117,28 @@ impl PhaseMix {
         }
         let mut order = Vec::with_capacity(samples.len());
         let mut groups = Vec::with_capacity(keys.len());
+        let mut blends = Vec::new();
         for (points, rows) in keys.into_iter().zip(members) {
             let start = order.len();
             order.extend(rows);
-            groups.push(PhaseGroup::of(points, start..order.len()));
+            let set = match knot(&points) {
+                Some(i) => GroupSet::Knot(i),
+                None => {
+                    blends.push(points);
+                    GroupSet::Blend(blends.len() - 1)
+                }
+            };
+            groups.push(PhaseGroup {
+                points,
+                rows: start..order.len(),
+                set,
+            });
         }
         Ok(PhaseMix::Grouped {
             control_points,
             order,
             groups,
+            blends,
         })
     }
 
@@ -275,31 +293,23 @@ impl DenseShape {
                     activate_all(self.activation, ys);
                 }
             }
-            PhaseMix::Grouped { groups, .. } if self.control_points > 1 => {
+            PhaseMix::Grouped { groups, blends, .. } if self.control_points > 1 => {
                 let set = out * self.inputs;
-                let blended: Vec<ControlPoints> = groups
-                    .iter()
-                    .filter(|g| g.single.is_none())
-                    .map(|g| g.points)
-                    .collect();
-                z.resize(blended.len() * (set + out), T::from_f32(0.0));
-                let (blend_w, blend_b) = z.split_at_mut(blended.len() * set);
-                mix_sets(w, set, &blended, blend_w);
-                mix_sets(b, out, &blended, blend_b);
+                z.resize(blends.len() * (set + out), T::from_f32(0.0));
+                let (blend_w, blend_b) = z.split_at_mut(blends.len() * set);
+                mix_sets(w, set, blends, blend_w);
+                mix_sets(b, out, blends, blend_b);
                 let (blend_w, blend_b) = (&*blend_w, &*blend_b);
-                let mut next_blend = 0;
                 let sets: Vec<(&[T], &[T])> = groups
                     .iter()
-                    .map(|g| match g.single {
-                        Some(i) => (&w[i * set..(i + 1) * set], &b[i * out..(i + 1) * out]),
-                        None => {
-                            next_blend += 1;
-                            let n = next_blend - 1;
-                            (
-                                &blend_w[n * set..(n + 1) * set],
-                                &blend_b[n * out..(n + 1) * out],
-                            )
+                    .map(|g| match g.set {
+                        GroupSet::Knot(i) => {
+                            (&w[i * set..(i + 1) * set], &b[i * out..(i + 1) * out])
                         }
+                        GroupSet::Blend(n) => (
+                            &blend_w[n * set..(n + 1) * set],
+                            &blend_b[n * out..(n + 1) * out],
+                        ),
                     })
                     .collect();
                 self.rows_side_by_side(par, batch, y, |y, rows| {
@@ -395,10 +405,10 @@ impl DenseShape {
         scale_by_act_grad(self.activation, &mut dy[..batch * out], y);
         let (w, _) = params.split_at(self.weight_len());
         let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
-        if let PhaseMix::Grouped { groups, .. } = mix
+        if let PhaseMix::Grouped { groups, blends, .. } = mix
             && self.control_points > 1
         {
-            self.backward_grouped(w, x, dy, groups, dz, grads, dx, dx_from, par);
+            self.backward_grouped(w, x, dy, groups, blends, dz, grads, dx, dx_from, par);
             return;
         }
         let (dz, width): (&[T], usize) = match mix {
@@ -470,6 +480,7 @@ impl DenseShape {
         x: &[T],
         dy: &[T],
         groups: &[PhaseGroup],
+        blended: &[ControlPoints],
         scratch: &mut Vec<T>,
         grads: Option<(&mut [T], &mut [T])>,
         dx: Option<&mut [T]>,
@@ -478,42 +489,25 @@ impl DenseShape {
     ) {
         let (out, inputs) = (self.outputs, self.inputs);
         let set = out * inputs;
-        let blended: Vec<ControlPoints> = groups
-            .iter()
-            .filter(|g| g.single.is_none())
-            .map(|g| g.points)
-            .collect();
         let kept = blended.len() * (set + out);
         let spare = if grads.is_some() { kept } else { 0 };
         scratch.resize(kept + spare, T::from_f32(0.0));
         let (blends, spare) = scratch.split_at_mut(kept);
         let blend_w = &blends[..blended.len() * set];
-        // Where each group's rows and weights are: its own set on a knot, else its blend.
-        let mut slots = Vec::with_capacity(groups.len());
-        let mut next = 0;
-        for g in groups {
-            slots.push(match g.single {
-                Some(i) => (i, None),
-                None => {
-                    next += 1;
-                    (0, Some(next - 1))
-                }
-            });
-        }
         let weight_side = || {
             let Some((gw, gb)) = grads else { return };
             let (dw, db) = spare.split_at_mut(blended.len() * set);
             db.fill(T::from_f32(0.0));
-            for (g, &(i, slot)) in groups.iter().zip(&slots) {
+            for g in groups {
                 let dyg = &dy[g.rows.start * out..g.rows.end * out];
                 let xg = &x[g.rows.start * inputs..g.rows.end * inputs];
                 // A knot's gradients go straight to its set; a blend's wait in its slot.
-                let (gwg, gbg) = match slot {
-                    None => (
+                let (gwg, gbg) = match g.set {
+                    GroupSet::Knot(i) => (
                         &mut gw[i * set..(i + 1) * set],
                         &mut gb[i * out..(i + 1) * out],
                     ),
-                    Some(n) => (
+                    GroupSet::Blend(n) => (
                         &mut dw[n * set..(n + 1) * set],
                         &mut db[n * out..(n + 1) * out],
                     ),
@@ -530,19 +524,19 @@ impl DenseShape {
                     out,
                     inputs,
                     g.rows.len(),
-                    slot.is_none(),
+                    matches!(g.set, GroupSet::Knot(_)),
                     Par::Seq,
                 );
             }
-            spread_sets(dw, set, &blended, gw);
-            spread_sets(db, out, &blended, gb);
+            spread_sets(dw, set, blended, gw);
+            spread_sets(db, out, blended, gb);
         };
         let input_side = || {
             let Some(dx) = dx else { return };
-            for (g, &(i, slot)) in groups.iter().zip(&slots) {
-                let wg = match slot {
-                    None => &w[i * set..(i + 1) * set],
-                    Some(n) => &blend_w[n * set..(n + 1) * set],
+            for g in groups {
+                let wg = match g.set {
+                    GroupSet::Knot(i) => &w[i * set..(i + 1) * set],
+                    GroupSet::Blend(n) => &blend_w[n * set..(n + 1) * set],
                 };
                 let dyg = &dy[g.rows.start * out..g.rows.end * out];
                 let wide = inputs - dx_from;

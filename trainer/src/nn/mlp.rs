@@ -44,6 +44,8 @@ pub struct MlpCache<T> {
     scratch: Vec<Vec<T>>,
     grad: Vec<T>,
     grad_next: Vec<T>,
+    /// The input gradient in the mix's row order, when the mix reorders rows.
+    sorted_d_in: Vec<T>,
 }
 
 impl<T: Scalar> MlpCache<T> {
@@ -336,14 +338,11 @@ impl<T: Scalar> Mlp<T> {
         }
         let mut at = self.params.len();
         // A reordered batch's input gradient is computed in its order, then put back.
-        let mut sorted_d_in = Vec::new();
-        let mut d_in = match (d_in, mix.order()) {
-            (Some(d), Some(_)) => {
-                sorted_d_in.resize(d.len(), T::from_f32(0.0));
-                Some(d)
-            }
-            (d, _) => d,
-        };
+        let mut sorted_d_in = std::mem::take(&mut cache.sorted_d_in);
+        let mut d_in = d_in;
+        if let (Some(d), Some(_)) = (&d_in, mix.order()) {
+            sorted_d_in.resize(d.len(), T::from_f32(0.0));
+        }
         for (l, layer) in self.layers.iter().enumerate().rev() {
             at -= layer.param_len();
             let range = at..at + layer.param_len();
@@ -375,6 +374,7 @@ impl<T: Scalar> Mlp<T> {
         }
         cache.grad = grad;
         cache.grad_next = grad_next;
+        cache.sorted_d_in = sorted_d_in;
         cache.mix = Some(mix);
     }
 }

@@ -30,7 +30,7 @@ mod recurrent;
 mod scalar;
 
 pub use adam::Adam;
-pub use dense::{DenseShape, PhaseMix};
+pub use dense::{DenseShape, GroupSet, PhaseGroup, PhaseMix};
 pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
 pub use gru::{GruCache, GruShape};
