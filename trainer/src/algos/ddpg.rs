@@ -17,7 +17,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use crate::Result;
 use crate::algos::noise::standard_normal;
 use crate::algos::replay::Batch;
-use crate::nn::{Adam, Mlp, MlpCache, Par, pair};
+use crate::nn::{Adam, Mlp, MlpCache, Par, SoftTarget, pair};
 
 /// DDPG's (or TD3's) hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +87,8 @@ struct CriticCache {
     head: MlpCache<f32>,
     joined: Vec<f32>,
     d_joined: Vec<f32>,
+    /// The body's share of `d_joined`.
+    d_h: Vec<f32>,
 }
 
 impl CriticCache {
@@ -98,6 +100,7 @@ impl CriticCache {
             head: MlpCache::grouping_phases(),
             joined: Vec::new(),
             d_joined: Vec::new(),
+            d_h: Vec::new(),
         }
     }
 }
@@ -158,13 +161,12 @@ impl Critic {
         let hw = self.body.output_dim();
         self.head
             .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
-        let d_h: Vec<f32> = c
-            .d_joined
-            .chunks_exact(width)
-            .flat_map(|r| r[..hw].iter().copied())
-            .collect();
+        c.d_h.clear();
+        for row in c.d_joined.chunks_exact(width) {
+            c.d_h.extend_from_slice(&row[..hw]);
+        }
         self.body
-            .backward(&mut c.body, &d_h, Some(g_body), None, par);
+            .backward(&mut c.body, &c.d_h, Some(g_body), None, par);
     }
 
     /// The gradient of `d_q . Q` with respect to the actions alone (what the actor step
@@ -301,19 +303,11 @@ pub struct Ddpg {
 }
 
 /// `target += tau (online - target)`, elementwise (so splitting it over threads changes nothing).
-fn soft_update(target: &mut [f32], online: &[f32], tau: f32, threads: usize) {
-    let part = |t: &mut [f32], o: &[f32]| {
-        for (t, &o) in t.iter_mut().zip(o) {
-            *t += tau * (o - *t);
-        }
-    };
-    if threads <= 1 {
-        part(target, online);
-    } else {
-        let half = target.len() / 2;
-        let (t0, t1) = target.split_at_mut(half);
-        let (o0, o1) = online.split_at(half.min(online.len()));
-        pair::join(|| part(t0, o0), || part(t1, o1));
+/// `target` as a soft target that moves `tau` of the way to its online network at each step.
+fn following(target: &mut Mlp<f32>, tau: f32) -> SoftTarget<'_, f32> {
+    SoftTarget {
+        params: target.params_mut(),
+        tau,
     }
 }
 
@@ -512,10 +506,9 @@ impl Ddpg {
                     .zip(targets)
                     .map(|(q, y)| 2.0 * (q - y) * scale)
                     .collect();
+                // Zero: the last Adam step cleared them.
                 let [body, head] = grads;
-                body.clear();
                 body.resize(critic.body.params().len(), 0.0);
-                head.clear();
                 head.resize(critic.head.params().len(), 0.0);
                 critic.backward(cache, &d_q, (body.as_mut_slice(), head.as_mut_slice()), par);
             };
@@ -538,11 +531,24 @@ impl Ddpg {
                 }
             }
         }
-        for (j, [body_opt, head_opt]) in self.critic_opts.iter_mut().enumerate() {
-            let critic = &mut self.net.critics[j];
-            let [g_body, g_head] = &w.critic_grads[j];
-            body_opt.step(critic.body.params_mut(), g_body, threads);
-            head_opt.step(critic.head.params_mut(), g_head, threads);
+        // The critics' targets follow them in the same pass when the actor (and so the
+        // targets) is due: the actor step does not read them.
+        let tau = self.config.tau;
+        let net = &mut self.net;
+        for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in net
+            .critics
+            .iter_mut()
+            .zip(&mut net.critic_targets)
+            .zip(&mut self.critic_opts)
+            .zip(&mut w.critic_grads)
+        {
+            let (body, head) = (&mut target.body, &mut target.head);
+            let (body, head) = (
+                actor_due.then(|| following(body, tau)),
+                actor_due.then(|| following(head, tau)),
+            );
+            body_opt.step_tracked(critic.body.params_mut(), g_body, body, threads);
+            head_opt.step_tracked(critic.head.params_mut(), g_head, head, threads);
         }
         self.updates += 1;
         if !actor_due {
@@ -560,7 +566,6 @@ impl Ddpg {
         )?;
         let d_q = vec![-scale; n];
         critic.action_gradient(&mut w.critics[0], &d_q, &mut w.d_actions, par);
-        w.actor_grads.clear();
         w.actor_grads.resize(net.actor.params().len(), 0.0);
         net.actor.backward(
             &mut w.actor,
@@ -569,21 +574,14 @@ impl Ddpg {
             None,
             par,
         );
-        self.actor_opt
-            .step(self.net.actor.params_mut(), &w.actor_grads, threads);
-
-        let tau = self.config.tau;
         let net = &mut self.net;
-        soft_update(
-            net.actor_target.params_mut(),
-            net.actor.params(),
-            tau,
+        let target = following(&mut net.actor_target, tau);
+        self.actor_opt.step_tracked(
+            net.actor.params_mut(),
+            &mut w.actor_grads,
+            Some(target),
             threads,
         );
-        for (target, online) in net.critic_targets.iter_mut().zip(&net.critics) {
-            soft_update(target.body.params_mut(), online.body.params(), tau, threads);
-            soft_update(target.head.params_mut(), online.head.params(), tau, threads);
-        }
         Ok(loss)
     }
 }
@@ -695,23 +693,18 @@ mod tests {
     }
 
     /// The same seed gives bit-identical networks, at one thread and at two alike, for DDPG and
-    /// TD3, with phases that repeat (mixed by phase group) and phases that do not.
+    /// TD3, plain and phase-functioned, with phases that repeat (mixed by phase group) and phases
+    /// that do not. The widths are large enough for two threads to split a plain layer's outputs
+    /// (48 into 16 and 32, 40 into 16 and 24).
     #[test]
     fn updates_are_deterministic_at_every_thread_count() {
-        let run = |config: DdpgConfig, repeating: bool, par| {
+        let run = |variant: Variant, config: DdpgConfig, repeating: bool, par| {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
             let config = DdpgConfig {
-                hidden: [16, 8],
+                hidden: [48, 40],
                 ..config
             };
-            let mut d = Ddpg::new(
-                Variant::Functioned { control_points: 4 },
-                3,
-                2,
-                config,
-                &mut rng,
-            )
-            .unwrap();
+            let mut d = Ddpg::new(variant, 3, 2, config, &mut rng).unwrap();
             let mut b = batch(64);
             if repeating {
                 let tau = std::f32::consts::TAU;
@@ -725,11 +718,15 @@ mod tests {
             params.extend_from_slice(d.net.critics[0].head.params());
             params
         };
-        for config in [DdpgConfig::default(), DdpgConfig::td3()] {
+        let variants = [Variant::NoPhase, Variant::Functioned { control_points: 4 }];
+        for (variant, config) in variants
+            .into_iter()
+            .flat_map(|v| [(v, DdpgConfig::default()), (v, DdpgConfig::td3())])
+        {
             for repeating in [false, true] {
-                let one = run(config, repeating, Par::Seq);
-                assert_eq!(one, run(config, repeating, Par::Seq));
-                assert_eq!(one, run(config, repeating, Par::rayon(2)));
+                let one = run(variant, config, repeating, Par::Seq);
+                assert_eq!(one, run(variant, config, repeating, Par::Seq));
+                assert_eq!(one, run(variant, config, repeating, Par::rayon(2)));
             }
         }
     }

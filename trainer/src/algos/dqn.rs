@@ -250,11 +250,11 @@ impl QAgent for Dqn {
             loss += l;
             d_q[i * na + a] = g / n as f32;
         }
-        self.grads.clear();
+        // Zero: the last Adam step cleared it.
         self.grads.resize(self.online.params().len(), 0.0);
         self.online
             .backward(&mut self.cache, &d_q, Some(&mut self.grads), None, Par::Seq);
-        self.opt.step(self.online.params_mut(), &self.grads, 1);
+        self.opt.step(self.online.params_mut(), &mut self.grads, 1);
         Ok(loss / n as f32)
     }
 }

@@ -48,9 +48,24 @@ impl<T: Scalar> Adam<T> {
         self.t
     }
 
-    /// One update of `params` along `-grads`, bias-corrected as in the paper. Elementwise, so
-    /// splitting it over two threads (`threads > 1`) gives the same bits as one.
-    pub fn step(&mut self, params: &mut [T], grads: &[T], threads: usize) {
+    /// One update of `params` along `-grads`, bias-corrected as in the paper. It leaves `grads`
+    /// zeroed, ready for the next backward pass to add into: clearing it here, where each value
+    /// is in a register anyway, saves a pass over memory. Elementwise, so splitting it over two
+    /// threads (`threads > 1`) gives the same bits as one.
+    pub fn step(&mut self, params: &mut [T], grads: &mut [T], threads: usize) {
+        self.step_tracked(params, grads, None, threads);
+    }
+
+    /// [`Self::step`], then, when `target` is given, the soft update of a target network toward
+    /// the new parameters (`target += tau (params - target)`, DDPG's) in the same pass: the
+    /// parameters are read from memory once for both.
+    pub fn step_tracked(
+        &mut self,
+        params: &mut [T],
+        grads: &mut [T],
+        target: Option<SoftTarget<'_, T>>,
+        threads: usize,
+    ) {
         self.t += 1;
         let t = self.t as i32;
         let c = AdamStep {
@@ -62,19 +77,38 @@ impl<T: Scalar> Adam<T> {
             v_scale: T::from_f64(1.0 / (1.0 - self.beta2.powi(t))),
             eps: T::from_f64(self.eps),
             flush: self.flush_subnormals,
+            tau: target.as_ref().map(|t| t.tau),
+        };
+        let mut no_target: [T; 0] = [];
+        let target = match target {
+            Some(t) => t.params,
+            None => &mut no_target,
         };
         if threads <= 1 {
-            c.apply(params, grads, &mut self.m, &mut self.v);
+            c.apply(params, grads, &mut self.m, &mut self.v, target);
             return;
         }
         // Two halves, the second on `pair`'s helper when there is one.
         let half = params.len() / 2;
         let (p0, p1) = params.split_at_mut(half);
-        let (g0, g1) = grads.split_at(half);
+        let (g0, g1) = grads.split_at_mut(half);
         let (m0, m1) = self.m.split_at_mut(half);
         let (v0, v1) = self.v.split_at_mut(half);
-        super::pair::join(|| c.apply(p0, g0, m0, v0), || c.apply(p1, g1, m1, v1));
+        let (t0, t1) = target.split_at_mut(half.min(target.len()));
+        super::pair::join(
+            || c.apply(p0, g0, m0, v0, t0),
+            || c.apply(p1, g1, m1, v1, t1),
+        );
     }
+}
+
+/// A target network's parameters and the rate at which they follow the online ones.
+#[derive(Debug)]
+pub struct SoftTarget<'a, T> {
+    /// The target's parameters, in the online network's order.
+    pub params: &'a mut [T],
+    /// The step toward the online parameters (DDPG's `tau`).
+    pub tau: T,
 }
 
 /// The constants of one Adam step.
@@ -88,40 +122,144 @@ struct AdamStep<T> {
     v_scale: T,
     eps: T,
     flush: bool,
+    /// The soft target update's rate, when the step tracks a target.
+    tau: Option<T>,
 }
 
 impl<T: Scalar> AdamStep<T> {
+    fn apply(&self, params: &mut [T], grads: &mut [T], m: &mut [T], v: &mut [T], target: &mut [T]) {
+        super::simd::vectorized(AdamPass {
+            step: self,
+            params,
+            grads,
+            m,
+            v,
+            target,
+        });
+    }
+
     // Indexed loops over slices cut to one length: LLVM vectorises these (it left the zipped
-    // iterators scalar, sqrt and division one float at a time).
-    fn apply(&self, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
-        let n = params.len().min(grads.len()).min(m.len()).min(v.len());
-        let (params, grads, m, v) = (&mut params[..n], &grads[..n], &mut m[..n], &mut v[..n]);
-        if self.flush {
-            let zero = T::from_f32(0.0);
-            let (tiny_g, tiny_m) = (T::from_f32(1e-15), T::from_f32(1e-30));
-            for i in 0..n {
-                let g = if grads[i].abs() < tiny_g {
-                    zero
-                } else {
-                    grads[i]
-                };
-                let m1 = self.b1 * m[i] + self.one_b1 * g;
-                let v1 = self.b2 * v[i] + self.one_b2 * g * g;
-                let m1 = if m1.abs() < tiny_m { zero } else { m1 };
-                let v1 = if v1 < tiny_m { zero } else { v1 };
-                m[i] = m1;
-                v[i] = v1;
-                params[i] -= self.step * m1 / ((v1 * self.v_scale).sqrt() + self.eps);
-            }
-            return;
+    // iterators scalar, sqrt and division one float at a time). One copy per flag, so no branch
+    // stays in the loop.
+    #[inline(always)]
+    fn apply_as<const FLUSH: bool, const TRACK: bool>(
+        &self,
+        params: &mut [T],
+        grads: &mut [T],
+        m: &mut [T],
+        v: &mut [T],
+        target: &mut [T],
+    ) {
+        let mut n = params.len().min(grads.len()).min(m.len()).min(v.len());
+        if TRACK {
+            n = n.min(target.len());
         }
+        let (params, grads, m, v) = (&mut params[..n], &mut grads[..n], &mut m[..n], &mut v[..n]);
+        let target = if TRACK { &mut target[..n] } else { target };
+        let zero = T::from_f32(0.0);
+        let (tiny_g, tiny_m) = (T::from_f32(1e-15), T::from_f32(1e-30));
+        let tau = self.tau.unwrap_or(zero);
         for i in 0..n {
-            let g = grads[i];
+            let g = if FLUSH && grads[i].abs() < tiny_g {
+                zero
+            } else {
+                grads[i]
+            };
+            grads[i] = zero;
             let m1 = self.b1 * m[i] + self.one_b1 * g;
             let v1 = self.b2 * v[i] + self.one_b2 * g * g;
+            let m1 = if FLUSH && m1.abs() < tiny_m { zero } else { m1 };
+            let v1 = if FLUSH && v1 < tiny_m { zero } else { v1 };
             m[i] = m1;
             v[i] = v1;
-            params[i] -= self.step * m1 / ((v1 * self.v_scale).sqrt() + self.eps);
+            let p = params[i] - self.step * m1 / ((v1 * self.v_scale).sqrt() + self.eps);
+            params[i] = p;
+            if TRACK {
+                target[i] += tau * (p - target[i]);
+            }
+        }
+    }
+}
+
+/// One step over a run of parameters, as one kernel for [`super::simd::vectorized`].
+struct AdamPass<'a, T> {
+    step: &'a AdamStep<T>,
+    params: &'a mut [T],
+    grads: &'a mut [T],
+    m: &'a mut [T],
+    v: &'a mut [T],
+    target: &'a mut [T],
+}
+
+impl<T: Scalar> pulp::WithSimd for AdamPass<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let AdamPass {
+            step,
+            params,
+            grads,
+            m,
+            v,
+            target,
+        } = self;
+        match (step.flush, step.tau) {
+            (false, None) => step.apply_as::<false, false>(params, grads, m, v, target),
+            (true, None) => step.apply_as::<true, false>(params, grads, m, v, target),
+            (false, Some(_)) => step.apply_as::<false, true>(params, grads, m, v, target),
+            (true, Some(_)) => step.apply_as::<true, true>(params, grads, m, v, target),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn values(n: usize, scale: f32, shift: usize) -> Vec<f32> {
+        (0..n)
+            .map(|i| (((i + shift) * 7919 % 1000) as f32 / 500.0 - 1.0) * scale)
+            .collect()
+    }
+
+    /// A tracked step is the plain step followed by the soft update, bit for bit, on one thread
+    /// and two (on a helper), with and without the subnormal flush; both leave the gradient
+    /// zeroed. 1003
+    /// parameters: the vector loops' remainders are covered too.
+    #[test]
+    fn tracked_step_is_step_then_soft_update() {
+        let n = 1003;
+        for flush in [false, true] {
+            for threads in [1, 2] {
+                let mut plain = Adam::<f32>::new(n, 1e-3);
+                plain.flush_subnormals = flush;
+                let mut tracked = plain.clone();
+                let (mut p1, mut t1) = (values(n, 0.5, 0), values(n, 0.5, 3));
+                let (mut p2, mut t2) = (p1.clone(), t1.clone());
+                for step in 0..5 {
+                    // Tiny gradients too, so the flush has something to do.
+                    let g = values(n, if step % 2 == 0 { 1e-2 } else { 1e-16 }, step);
+                    let mut g1 = g.clone();
+                    plain.step(&mut p1, &mut g1, threads);
+                    for (t, &p) in t1.iter_mut().zip(&p1) {
+                        *t += 0.005 * (p - *t);
+                    }
+                    let mut g2 = g.clone();
+                    let target = SoftTarget {
+                        params: &mut t2,
+                        tau: 0.005,
+                    };
+                    crate::nn::pair::with_helper(|| {
+                        tracked.step_tracked(&mut p2, &mut g2, Some(target), threads)
+                    });
+                    assert!(g1.iter().chain(&g2).all(|&v| v.to_bits() == 0));
+                }
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&p1), bits(&p2));
+                assert_eq!(bits(&t1), bits(&t2));
+                assert_eq!(plain, tracked);
+            }
         }
     }
 }

@@ -2,11 +2,12 @@
 
 use std::ops::Range;
 
-use faer::Par;
+use faer::{MatMut, Par};
 use phaserl_export::Activation;
 use phaserl_runtime::{ControlPoints, PhaseFunction};
 use rand::{Rng, RngExt};
 
+use super::simd::vectorized;
 use super::{Scalar, gemm, pair};
 
 /// The spline coefficients of one batch, shared by every layer evaluated at those phases.
@@ -165,6 +166,7 @@ pub struct DenseShape {
     pub activation: Activation,
 }
 
+#[inline(always)]
 fn act<T: Scalar>(a: Activation, x: T) -> T {
     match a {
         Activation::Linear => x,
@@ -181,11 +183,13 @@ fn act<T: Scalar>(a: Activation, x: T) -> T {
 }
 
 /// The logistic function as `(1 + tanh(x / 2)) / 2`, the runtime's form.
+#[inline(always)]
 pub(crate) fn sigmoid<T: Scalar>(x: T) -> T {
     (T::from_f32(1.0) + (x * T::from_f32(0.5)).tanh()) * T::from_f32(0.5)
 }
 
 /// Applies the activation to every value of `v` in place.
+#[inline(always)]
 fn activate_all<T: Scalar>(a: Activation, v: &mut [T]) {
     match a {
         Activation::Linear => {}
@@ -196,6 +200,7 @@ fn activate_all<T: Scalar>(a: Activation, v: &mut [T]) {
 }
 
 /// The activation's derivative, from its output.
+#[inline(always)]
 fn act_grad<T: Scalar>(a: Activation, y: T) -> T {
     match a {
         Activation::Linear => T::from_f32(1.0),
@@ -206,17 +211,85 @@ fn act_grad<T: Scalar>(a: Activation, y: T) -> T {
 }
 
 /// `dy *= act'(y)` elementwise: one loop per activation, so each one vectorises.
-fn scale_by_act_grad<T: Scalar>(a: Activation, dy: &mut [T], y: &[T]) {
-    let each = |f: fn(T) -> T, dy: &mut [T]| {
-        for (d, &yv) in dy.iter_mut().zip(y) {
-            *d *= f(yv);
+struct ActivationGrad<'a, T> {
+    activation: Activation,
+    dy: &'a mut [T],
+    y: &'a [T],
+}
+
+impl<T: Scalar> pulp::WithSimd for ActivationGrad<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let n = self.dy.len().min(self.y.len());
+        let (dy, y) = (&mut self.dy[..n], &self.y[..n]);
+        match self.activation {
+            Activation::Linear => {}
+            Activation::Relu => {
+                for i in 0..n {
+                    dy[i] *= act_grad(Activation::Relu, y[i]);
+                }
+            }
+            Activation::Tanh => {
+                for i in 0..n {
+                    dy[i] *= act_grad(Activation::Tanh, y[i]);
+                }
+            }
+            Activation::Sigmoid => {
+                for i in 0..n {
+                    dy[i] *= act_grad(Activation::Sigmoid, y[i]);
+                }
+            }
         }
-    };
-    match a {
-        Activation::Linear => {}
-        Activation::Relu => each(|y| act_grad(Activation::Relu, y), dy),
-        Activation::Tanh => each(|y| act_grad(Activation::Tanh, y), dy),
-        Activation::Sigmoid => each(|y| act_grad(Activation::Sigmoid, y), dy),
+    }
+}
+
+/// `y = act(y + b)` for every row of `y` (`b` is one row): a dense layer's GEMM epilogue.
+struct BiasActivation<'a, T> {
+    activation: Activation,
+    y: &'a mut [T],
+    b: &'a [T],
+}
+
+impl<T: Scalar> pulp::WithSimd for BiasActivation<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let out = self.b.len();
+        if out == 0 {
+            return;
+        }
+        for row in self.y.chunks_exact_mut(out) {
+            for (v, &bo) in row.iter_mut().zip(self.b) {
+                *v += bo;
+            }
+            activate_all(self.activation, row);
+        }
+    }
+}
+
+/// `sums += row` for every row of `rows` (`sums` is one row), rows in order: a bias gradient.
+struct RowSums<'a, T> {
+    sums: &'a mut [T],
+    rows: &'a [T],
+}
+
+impl<T: Scalar> pulp::WithSimd for RowSums<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let out = self.sums.len();
+        if out == 0 {
+            return;
+        }
+        for row in self.rows.chunks_exact(out) {
+            for (g, &d) in self.sums.iter_mut().zip(row) {
+                *g += d;
+            }
+        }
     }
 }
 
@@ -322,27 +395,47 @@ impl DenseShape {
                     }
                 });
             }
-            _ => self.rows_side_by_side(par, batch, y, |y, rows| {
-                self.affine(
-                    &x[rows.start * self.inputs..rows.end * self.inputs],
-                    w,
-                    b,
-                    y,
-                );
-            }),
+            _ => self.affine_side_by_side(x, w, b, &mut y[..batch * out], par),
         }
+    }
+
+    /// [`Self::affine`] on two threads when `par` allows: the GEMM on both halves of the outputs
+    /// side by side, so that each thread packs only its half of `W` (splitting the rows instead
+    /// would pack all of it twice), then the bias and activation on both halves of the rows. An
+    /// output's value does not depend on which other outputs share its GEMM.
+    fn affine_side_by_side<T: Scalar>(&self, x: &[T], w: &[T], b: &[T], y: &mut [T], par: Par) {
+        let (out, inputs) = (self.outputs, self.inputs);
+        // Halves on a 16-float boundary, so each keeps whole vector-width tiles.
+        let mid = (out / 2) & !15;
+        if mid == 0 || !two_threads(par) {
+            return self.affine(x, w, b, y);
+        }
+        let rows = x.len() / inputs;
+        let (left, right) =
+            MatMut::from_row_major_slice_mut(&mut *y, rows, out).split_at_col_mut(mid);
+        let (w_left, w_right) = w[..out * inputs].split_at(mid * inputs);
+        pair::join(
+            || gemm::nt_into(left, x, w_left, inputs),
+            || gemm::nt_into(right, x, w_right, inputs),
+        );
+        self.rows_side_by_side(par, rows, y, |y, _| {
+            vectorized(BiasActivation {
+                activation: self.activation,
+                y,
+                b: &b[..out],
+            })
+        });
     }
 
     /// `y = act(x W^T + b)` for the rows of `x`, one weight set.
     fn affine<T: Scalar>(&self, x: &[T], w: &[T], b: &[T], y: &mut [T]) {
         let (out, rows) = (self.outputs, x.len() / self.inputs);
         gemm::nt(y, x, w, rows, out, self.inputs, false, Par::Seq);
-        for row in y.chunks_exact_mut(out) {
-            for (v, &bo) in row.iter_mut().zip(b) {
-                *v += bo;
-            }
-            activate_all(self.activation, row);
-        }
+        vectorized(BiasActivation {
+            activation: self.activation,
+            y: &mut y[..rows * out],
+            b: &b[..out],
+        });
     }
 
     /// Runs `f` on the output rows of a batch: on both halves side by side when `par` allows
@@ -402,7 +495,11 @@ impl DenseShape {
     ) {
         let batch = x.len() / self.inputs;
         let out = self.outputs;
-        scale_by_act_grad(self.activation, &mut dy[..batch * out], y);
+        vectorized(ActivationGrad {
+            activation: self.activation,
+            dy: &mut dy[..batch * out],
+            y,
+        });
         let (w, _) = params.split_at(self.weight_len());
         let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
         if let PhaseMix::Grouped { groups, blends, .. } = mix
@@ -445,11 +542,10 @@ impl DenseShape {
             }
             _ => {
                 if let Some((_, gb)) = grads.as_mut() {
-                    for row in dy.chunks_exact(out).take(batch) {
-                        for (g, &d) in gb.iter_mut().zip(row) {
-                            *g += d;
-                        }
-                    }
+                    vectorized(RowSums {
+                        sums: &mut gb[..out],
+                        rows: &dy[..batch * out],
+                    });
                 }
                 (&dy[..batch * out], out)
             }
@@ -512,11 +608,10 @@ impl DenseShape {
                         &mut db[n * out..(n + 1) * out],
                     ),
                 };
-                for row in dyg.chunks_exact(out) {
-                    for (s, &d) in gbg.iter_mut().zip(row) {
-                        *s += d;
-                    }
-                }
+                vectorized(RowSums {
+                    sums: gbg,
+                    rows: dyg,
+                });
                 gemm::tn(
                     gwg,
                     dyg,
@@ -570,6 +665,58 @@ const MIX_CHUNK: usize = 512;
 /// Writes, for each of `points`, its blend of the `k` sets (each `len` long) of `src` into
 /// `dst` (`points.len() * len`), summing the four terms in the order the runtime mixes outputs.
 fn mix_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
+    vectorized(Sets {
+        src,
+        len,
+        points,
+        dst,
+        spread: false,
+    });
+}
+
+/// The transpose of [`mix_sets`]: adds each group's gradient (`src`, `points.len() * len`),
+/// scaled by its coefficients, into the `k` sets of `dst`, group by group.
+fn spread_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
+    vectorized(Sets {
+        src,
+        len,
+        points,
+        dst,
+        spread: true,
+    });
+}
+
+/// [`mix_sets`] or (`spread`) [`spread_sets`], as one kernel for [`vectorized`].
+struct Sets<'a, T> {
+    src: &'a [T],
+    len: usize,
+    points: &'a [ControlPoints],
+    dst: &'a mut [T],
+    spread: bool,
+}
+
+impl<T: Scalar> pulp::WithSimd for Sets<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let Sets {
+            src,
+            len,
+            points,
+            dst,
+            spread,
+        } = self;
+        if spread {
+            spread_each(src, len, points, dst);
+        } else {
+            mix_each(src, len, points, dst);
+        }
+    }
+}
+
+#[inline(always)]
+fn mix_each<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
     for start in (0..len).step_by(MIX_CHUNK) {
         let end = (start + MIX_CHUNK).min(len);
         for (g, cps) in points.iter().enumerate() {
@@ -585,9 +732,8 @@ fn mix_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mu
     }
 }
 
-/// The transpose of [`mix_sets`]: adds each group's gradient (`src`, `points.len() * len`),
-/// scaled by its coefficients, into the `k` sets of `dst`, group by group.
-fn spread_sets<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
+#[inline(always)]
+fn spread_each<T: Scalar>(src: &[T], len: usize, points: &[ControlPoints], dst: &mut [T]) {
     for start in (0..len).step_by(MIX_CHUNK) {
         let end = (start + MIX_CHUNK).min(len);
         for (g, cps) in points.iter().enumerate() {

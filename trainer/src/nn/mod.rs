@@ -28,8 +28,9 @@ mod mlp;
 pub mod pair;
 mod recurrent;
 mod scalar;
+mod simd;
 
-pub use adam::Adam;
+pub use adam::{Adam, SoftTarget};
 pub use dense::{DenseShape, GroupSet, PhaseGroup, PhaseMix};
 pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
