@@ -155,18 +155,21 @@ impl Critic {
         (g_body, g_head): (&mut [f32], &mut [f32]),
         par: Par,
     ) {
-        let batch = d_q.len();
-        let width = self.head.layers()[0].inputs;
-        c.d_joined.resize(batch * width, 0.0);
-        let hw = self.body.output_dim();
+        self.backward_head(c, d_q, g_head, par);
+        backward_body(&self.body, self.head_width(), c, g_body, par);
+    }
+
+    /// The head's inputs: the body's output, then the action.
+    fn head_width(&self) -> usize {
+        self.head.layers()[0].inputs
+    }
+
+    /// The head's part of [`Self::backward`]; it leaves the gradient with respect to the head's
+    /// inputs in `c`.
+    fn backward_head(&self, c: &mut CriticCache, d_q: &[f32], g_head: &mut [f32], par: Par) {
+        c.d_joined.resize(d_q.len() * self.head_width(), 0.0);
         self.head
             .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
-        c.d_h.clear();
-        for row in c.d_joined.chunks_exact(width) {
-            c.d_h.extend_from_slice(&row[..hw]);
-        }
-        self.body
-            .backward(&mut c.body, &c.d_h, Some(g_body), None, par);
     }
 
     /// The gradient of `d_q . Q` with respect to the actions alone (what the actor step
@@ -185,6 +188,17 @@ impl Critic {
         self.head
             .input_gradient_from(&mut c.head, d_q, hw, d_actions, par);
     }
+}
+
+/// The body's part of [`Critic::backward`], after [`Critic::backward_head`]: `width` is the
+/// head's input width (the body's output and the action).
+fn backward_body(body: &Mlp<f32>, width: usize, c: &mut CriticCache, g_body: &mut [f32], par: Par) {
+    let hw = body.output_dim();
+    c.d_h.clear();
+    for row in c.d_joined.chunks_exact(width) {
+        c.d_h.extend_from_slice(&row[..hw]);
+    }
+    body.backward(&mut c.body, &c.d_h, Some(g_body), None, par);
 }
 
 /// Caches and buffers of an update, one cache per network pass that can run alongside another.
@@ -303,6 +317,44 @@ pub struct Ddpg {
 }
 
 /// `target += tau (online - target)`, elementwise (so splitting it over threads changes nothing).
+/// DDPG's one critic on two threads: its head's backward pass, then its body's backward pass and
+/// Adam step beside most of the head's Adam step (the head holds 96% of the parameters, and the
+/// body's backward pass would otherwise leave the helper idle). The same work as
+/// [`Critic::backward`] and both Adam steps one after the other, so the same bits.
+#[allow(clippy::too_many_arguments)]
+fn critic_step_overlapped(
+    critic: &mut Critic,
+    target: Option<&mut Critic>,
+    [body_opt, head_opt]: &mut [Adam<f32>; 2],
+    cache: &mut CriticCache,
+    d_q: &[f32],
+    [g_body, g_head]: &mut [Vec<f32>; 2],
+    tau: f32,
+    par: Par,
+) {
+    critic.backward_head(cache, d_q, g_head, par);
+    let width = critic.head_width();
+    let Critic { body, head } = critic;
+    let (t_body, t_head) = match target {
+        Some(t) => (
+            Some(following(&mut t.body, tau)),
+            Some(following(&mut t.head, tau)),
+        ),
+        None => (None, None),
+    };
+    // This thread's share of the head's step: with the body's work, about the helper's time.
+    let at = head.params().len() / 3;
+    let [here, there] = head_opt.step_parts(head.params_mut(), g_head, t_head, at);
+    pair::join(
+        || {
+            backward_body(body, width, cache, g_body, Par::Seq);
+            body_opt.step_tracked(body.params_mut(), g_body, t_body, 1);
+            here.run();
+        },
+        || there.run(),
+    );
+}
+
 /// `target` as a soft target that moves `tau` of the way to its online network at each step.
 fn following(target: &mut Mlp<f32>, tau: f32) -> SoftTarget<'_, f32> {
     SoftTarget {
@@ -499,56 +551,67 @@ impl Ddpg {
                 * scale;
         }
         let targets = &w.targets;
-        let critic_backward =
-            |critic: &Critic, cache: &mut CriticCache, q: &[f32], grads: &mut [Vec<f32>; 2]| {
-                let d_q: Vec<f32> = q
-                    .iter()
-                    .zip(targets)
-                    .map(|(q, y)| 2.0 * (q - y) * scale)
-                    .collect();
-                // Zero: the last Adam step cleared them.
-                let [body, head] = grads;
-                body.resize(critic.body.params().len(), 0.0);
-                head.resize(critic.head.params().len(), 0.0);
-                critic.backward(cache, &d_q, (body.as_mut_slice(), head.as_mut_slice()), par);
-            };
+        let d_q_of = |q: &[f32]| -> Vec<f32> {
+            q.iter()
+                .zip(targets)
+                .map(|(q, y)| 2.0 * (q - y) * scale)
+                .collect()
+        };
+        // Zero: the last Adam step cleared them.
+        for (grads, critic) in w.critic_grads.iter_mut().zip(&self.net.critics) {
+            let [body, head] = grads;
+            body.resize(critic.body.params().len(), 0.0);
+            head.resize(critic.head.params().len(), 0.0);
+        }
+        // The critics' targets follow them in their Adam steps when the actor (and so the
+        // targets) is due: the actor step does not read them.
+        let tau = self.config.tau;
+        let net = &mut self.net;
         match (
-            &net.critics[..],
+            &mut net.critics[..],
+            &mut net.critic_targets[..],
+            &mut self.critic_opts[..],
             &mut w.critics[..],
             &w.q[..],
             &mut w.critic_grads[..],
         ) {
-            ([c0, c1], [k0, k1], [q0, q1], [g0, g1]) => {
-                pair::join_if(
-                    parallel,
-                    || critic_backward(c0, k0, q0, g0),
-                    || critic_backward(c1, k1, q1, g1),
-                );
+            ([critic], [target], [opts], [cache], [q], [grads]) if parallel => {
+                let target = actor_due.then_some(target);
+                critic_step_overlapped(critic, target, opts, cache, &d_q_of(q), grads, tau, par);
             }
-            (cs, ks, qs, gs) => {
-                for (((c, k), q), g) in cs.iter().zip(ks).zip(qs).zip(gs) {
-                    critic_backward(c, k, q, g);
+            (critics, critic_targets, opts, caches, qs, grads) => {
+                // Twin critics' backward passes side by side.
+                let backward =
+                    |c: &Critic, k: &mut CriticCache, q: &[f32], g: &mut [Vec<f32>; 2]| {
+                        let [body, head] = g;
+                        c.backward(k, &d_q_of(q), (body, head), par);
+                    };
+                match (&*critics, caches, &mut *grads) {
+                    ([c0, c1], [k0, k1], [g0, g1]) => {
+                        pair::join_if(
+                            parallel,
+                            || backward(c0, k0, &qs[0], g0),
+                            || backward(c1, k1, &qs[1], g1),
+                        );
+                    }
+                    (cs, ks, gs) => {
+                        for (((c, k), q), g) in cs.iter().zip(ks).zip(qs).zip(gs.iter_mut()) {
+                            backward(c, k, q, g);
+                        }
+                    }
+                }
+                for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in
+                    critics.iter_mut().zip(critic_targets).zip(opts).zip(grads)
+                {
+                    let (body, head) = (&mut target.body, &mut target.head);
+                    let (body, head) = (
+                        actor_due.then(|| following(body, tau)),
+                        actor_due.then(|| following(head, tau)),
+                    );
+                    body_opt.step_tracked(critic.body.params_mut(), g_body, body, threads);
+                    head_opt.step_tracked(critic.head.params_mut(), g_head, head, threads);
                 }
             }
-        }
-        // The critics' targets follow them in the same pass when the actor (and so the
-        // targets) is due: the actor step does not read them.
-        let tau = self.config.tau;
-        let net = &mut self.net;
-        for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in net
-            .critics
-            .iter_mut()
-            .zip(&mut net.critic_targets)
-            .zip(&mut self.critic_opts)
-            .zip(&mut w.critic_grads)
-        {
-            let (body, head) = (&mut target.body, &mut target.head);
-            let (body, head) = (
-                actor_due.then(|| following(body, tau)),
-                actor_due.then(|| following(head, tau)),
-            );
-            body_opt.step_tracked(critic.body.params_mut(), g_body, body, threads);
-            head_opt.step_tracked(critic.head.params_mut(), g_head, head, threads);
         }
         self.updates += 1;
         if !actor_due {

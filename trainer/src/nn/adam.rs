@@ -66,9 +66,29 @@ impl<T: Scalar> Adam<T> {
         target: Option<SoftTarget<'_, T>>,
         threads: usize,
     ) {
+        let at = if threads <= 1 {
+            params.len()
+        } else {
+            params.len() / 2
+        };
+        let [first, second] = self.step_parts(params, grads, target, at);
+        // The second half on `pair`'s helper when there is one.
+        super::pair::join_if(threads > 1, || first.run(), || second.run());
+    }
+
+    /// [`Self::step_tracked`] as two parts, the parameters `..at` and `at..`, for a caller to
+    /// run on two threads beside other work. The step is counted here, once; the two parts
+    /// together give the same bits as one call, whichever thread runs each and in what order.
+    pub fn step_parts<'a>(
+        &'a mut self,
+        params: &'a mut [T],
+        grads: &'a mut [T],
+        target: Option<SoftTarget<'a, T>>,
+        at: usize,
+    ) -> [AdamPart<'a, T>; 2] {
         self.t += 1;
         let t = self.t as i32;
-        let c = AdamStep {
+        let step = AdamStep {
             b1: T::from_f64(self.beta1),
             b2: T::from_f64(self.beta2),
             one_b1: T::from_f64(1.0 - self.beta1),
@@ -79,26 +99,35 @@ impl<T: Scalar> Adam<T> {
             flush: self.flush_subnormals,
             tau: target.as_ref().map(|t| t.tau),
         };
-        let mut no_target: [T; 0] = [];
         let target = match target {
             Some(t) => t.params,
-            None => &mut no_target,
+            None => &mut [],
         };
-        if threads <= 1 {
-            c.apply(params, grads, &mut self.m, &mut self.v, target);
-            return;
-        }
-        // Two halves, the second on `pair`'s helper when there is one.
-        let half = params.len() / 2;
-        let (p0, p1) = params.split_at_mut(half);
-        let (g0, g1) = grads.split_at_mut(half);
-        let (m0, m1) = self.m.split_at_mut(half);
-        let (v0, v1) = self.v.split_at_mut(half);
-        let (t0, t1) = target.split_at_mut(half.min(target.len()));
-        super::pair::join(
-            || c.apply(p0, g0, m0, v0, t0),
-            || c.apply(p1, g1, m1, v1, t1),
-        );
+        let at = at.min(params.len());
+        let (p0, p1) = params.split_at_mut(at);
+        let (g0, g1) = grads.split_at_mut(at.min(grads.len()));
+        let (m_at, v_at) = (at.min(self.m.len()), at.min(self.v.len()));
+        let (m0, m1) = self.m.split_at_mut(m_at);
+        let (v0, v1) = self.v.split_at_mut(v_at);
+        let (t0, t1) = target.split_at_mut(at.min(target.len()));
+        [
+            AdamPart {
+                step,
+                params: p0,
+                grads: g0,
+                m: m0,
+                v: v0,
+                target: t0,
+            },
+            AdamPart {
+                step,
+                params: p1,
+                grads: g1,
+                m: m1,
+                v: v1,
+                target: t1,
+            },
+        ]
     }
 }
 
@@ -112,7 +141,7 @@ pub struct SoftTarget<'a, T> {
 }
 
 /// The constants of one Adam step.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 struct AdamStep<T> {
     b1: T,
     b2: T,
@@ -127,17 +156,6 @@ struct AdamStep<T> {
 }
 
 impl<T: Scalar> AdamStep<T> {
-    fn apply(&self, params: &mut [T], grads: &mut [T], m: &mut [T], v: &mut [T], target: &mut [T]) {
-        super::simd::vectorized(AdamPass {
-            step: self,
-            params,
-            grads,
-            m,
-            v,
-            target,
-        });
-    }
-
     // Indexed loops over slices cut to one length: LLVM vectorises these (it left the zipped
     // iterators scalar, sqrt and division one float at a time). One copy per flag, so no branch
     // stays in the loop.
@@ -181,9 +199,11 @@ impl<T: Scalar> AdamStep<T> {
     }
 }
 
-/// One step over a run of parameters, as one kernel for [`super::simd::vectorized`].
-struct AdamPass<'a, T> {
-    step: &'a AdamStep<T>,
+/// One part of an Adam step: a run of the parameters and the step's constants
+/// ([`Adam::step_parts`]).
+#[derive(Debug)]
+pub struct AdamPart<'a, T> {
+    step: AdamStep<T>,
     params: &'a mut [T],
     grads: &'a mut [T],
     m: &'a mut [T],
@@ -191,12 +211,19 @@ struct AdamPass<'a, T> {
     target: &'a mut [T],
 }
 
-impl<T: Scalar> pulp::WithSimd for AdamPass<'_, T> {
+impl<T: Scalar> AdamPart<'_, T> {
+    /// Applies the step to this part's parameters (and its target's).
+    pub fn run(self) {
+        super::simd::vectorized(self);
+    }
+}
+
+impl<T: Scalar> pulp::WithSimd for AdamPart<'_, T> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
-        let AdamPass {
+        let AdamPart {
             step,
             params,
             grads,

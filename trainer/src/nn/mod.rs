@@ -30,7 +30,7 @@ mod recurrent;
 mod scalar;
 mod simd;
 
-pub use adam::{Adam, SoftTarget};
+pub use adam::{Adam, AdamPart, SoftTarget};
 pub use dense::{DenseShape, GroupSet, PhaseGroup, PhaseMix};
 pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
