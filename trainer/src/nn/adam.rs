@@ -250,10 +250,10 @@ mod tests {
             .collect()
     }
 
-    /// A tracked step is the plain step followed by the soft update, bit for bit, on one thread
-    /// and two (on a helper), with and without the subnormal flush; both leave the gradient
-    /// zeroed. 1003
-    /// parameters: the vector loops' remainders are covered too.
+    /// A tracked step is the plain step followed by the soft update, bit for bit: on one thread,
+    /// on two (on a helper), and as two uneven parts run in reverse order; with and without the
+    /// subnormal flush. Each leaves the gradient zeroed. 1003 parameters: the vector loops'
+    /// remainders are covered too.
     #[test]
     fn tracked_step_is_step_then_soft_update() {
         let n = 1003;
@@ -262,8 +262,10 @@ mod tests {
                 let mut plain = Adam::<f32>::new(n, 1e-3);
                 plain.flush_subnormals = flush;
                 let mut tracked = plain.clone();
+                let mut parts = plain.clone();
                 let (mut p1, mut t1) = (values(n, 0.5, 0), values(n, 0.5, 3));
                 let (mut p2, mut t2) = (p1.clone(), t1.clone());
+                let (mut p3, mut t3) = (p1.clone(), t1.clone());
                 for step in 0..5 {
                     // Tiny gradients too, so the flush has something to do.
                     let g = values(n, if step % 2 == 0 { 1e-2 } else { 1e-16 }, step);
@@ -280,12 +282,24 @@ mod tests {
                     crate::nn::pair::with_helper(|| {
                         tracked.step_tracked(&mut p2, &mut g2, Some(target), threads)
                     });
-                    assert!(g1.iter().chain(&g2).all(|&v| v.to_bits() == 0));
+                    // An uneven split, the second part run first.
+                    let mut g3 = g.clone();
+                    let target = SoftTarget {
+                        params: &mut t3,
+                        tau: 0.005,
+                    };
+                    let [first, second] = parts.step_parts(&mut p3, &mut g3, Some(target), n / 3);
+                    second.run();
+                    first.run();
+                    assert!(g1.iter().chain(&g2).chain(&g3).all(|&v| v.to_bits() == 0));
                 }
                 let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&p1), bits(&p2));
                 assert_eq!(bits(&t1), bits(&t2));
+                assert_eq!(bits(&p1), bits(&p3));
+                assert_eq!(bits(&t1), bits(&t3));
                 assert_eq!(plain, tracked);
+                assert_eq!(plain, parts);
             }
         }
     }
