@@ -297,12 +297,13 @@ fn td_targets(
 
 /// DDPG's (or TD3's) networks and their optimisers.
 ///
-/// An update with `Par::Rayon(2)` or more runs independent passes side by side on a spinning
-/// helper thread ([`pair`]): the target
-/// networks' bootstrap beside the online critics' (and the actor's) forward passes, the twin
-/// critics' backward passes, and within each layer's backward pass the weight-gradient GEMM
-/// beside the input-gradient one. Every GEMM itself runs on one thread and every sum keeps its
-/// order, so the same seed gives bit-identical networks at every thread count.
+/// An update with `Par::Rayon(2)` or more runs independent work side by side on a spinning
+/// helper thread ([`pair`]): the target networks' bootstrap beside the online critics' (and the
+/// actor's) forward passes, the twin critics' backward passes (or DDPG's one critic body's
+/// backward pass and Adam step beside most of its head's Adam step), within each layer's
+/// backward pass the weight-gradient GEMM beside the input-gradient one, and the halves of each
+/// Adam step. Every GEMM itself runs on one thread and every sum keeps its order, so the same
+/// seed gives bit-identical networks at every thread count.
 #[derive(Debug)]
 pub struct Ddpg {
     /// Hyperparameters.

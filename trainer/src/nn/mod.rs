@@ -14,8 +14,10 @@
 //! sample.
 //!
 //! With `Par::Rayon(2)` the independent halves of a pass (the weight- and input-gradient GEMMs
-//! of a backward pass, the two halves of a forward pass's rows) run side by side on [`pair`]'s
-//! helper thread; every GEMM runs on one thread, so the bits do not depend on the thread count.
+//! of a backward pass, the two halves of a plain layer's outputs or of a phase layer's rows) run
+//! side by side on [`pair`]'s helper thread; every GEMM runs on one thread, so the bits do not
+//! depend on the thread count. Our own elementwise loops are compiled for AVX2 where the CPU
+//! has it (run-time dispatch through pulp), with the same bits as the baseline build.
 //!
 //! Parameters live in one flat vector per network, in exactly the order of the policy file's
 //! payload, so export, Adam and target-network updates are single passes over a slice.
