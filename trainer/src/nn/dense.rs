@@ -415,8 +415,8 @@ impl DenseShape {
             MatMut::from_row_major_slice_mut(&mut *y, rows, out).split_at_col_mut(mid);
         let (w_left, w_right) = w[..out * inputs].split_at(mid * inputs);
         pair::join(
-            || gemm::nt_into(left, x, w_left, inputs),
-            || gemm::nt_into(right, x, w_right, inputs),
+            || gemm::nt_into(left, x, w_left, inputs, false, Par::Seq),
+            || gemm::nt_into(right, x, w_right, inputs, false, Par::Seq),
         );
         self.rows_side_by_side(par, rows, y, |y, _| {
             vectorized(BiasActivation {

@@ -119,28 +119,24 @@ pub(crate) fn nt<T: Scalar>(
     add: bool,
     par: Par,
 ) {
-    note(GemmKind::Nt, m, n, k);
-    let c = MatMut::from_row_major_slice_mut(c, m, n);
-    let a = MatRef::from_row_major_slice(a, m, k);
-    let b = MatRef::from_row_major_slice(b, n, k);
-    faer::linalg::matmul::matmul(c, accum(add), a, b.transpose(), T::from_f32(1.0), par);
+    nt_into(MatMut::from_row_major_slice_mut(c, m, n), a, b, k, add, par);
 }
 
-/// `C = A B^T` into a view (a block of columns of a larger row-major `C`, say), with `A` stored
+/// [`nt`] into a view (a block of columns of a larger row-major `C`, say), with `A` stored
 /// `c.nrows() x k` and `B` stored `c.ncols() x k`.
-pub(crate) fn nt_into<T: Scalar>(c: MatMut<'_, T>, a: &[T], b: &[T], k: usize) {
+pub(crate) fn nt_into<T: Scalar>(
+    c: MatMut<'_, T>,
+    a: &[T],
+    b: &[T],
+    k: usize,
+    add: bool,
+    par: Par,
+) {
     let (m, n) = (c.nrows(), c.ncols());
     note(GemmKind::Nt, m, n, k);
     let a = MatRef::from_row_major_slice(a, m, k);
     let b = MatRef::from_row_major_slice(b, n, k);
-    faer::linalg::matmul::matmul(
-        c,
-        Accum::Replace,
-        a,
-        b.transpose(),
-        T::from_f32(1.0),
-        Par::Seq,
-    );
+    faer::linalg::matmul::matmul(c, accum(add), a, b.transpose(), T::from_f32(1.0), par);
 }
 
 /// `C (m x n) (+)= A^T * B`, with `A` stored `k x m` and `B` stored `k x n`.

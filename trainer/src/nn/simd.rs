@@ -2,7 +2,7 @@
 //!
 //! The trainer is built for baseline x86-64, so LLVM vectorises its own loops four floats wide
 //! with SSE, while faer picks AVX-512 or AVX2 GEMM kernels at run time. [`vectorized`] gives a
-//! loop the same choice: through pulp (faer's own SIMD layer), the closure is compiled a second
+//! loop the same choice: through pulp (faer's own SIMD layer), the kernel is compiled a second
 //! time with AVX2 enabled, and that copy runs where the CPU has it. Adam's step, the largest
 //! loop of a DDPG update, runs about 1.5 times as fast so.
 //!
