@@ -52,6 +52,16 @@ impl PhaseEstimator {
         self.previous = 0.0;
     }
 
+    /// The phase it gave last: its whole running state, which a training checkpoint keeps.
+    pub fn last_phase(&self) -> f32 {
+        self.previous
+    }
+
+    /// Goes on as if it had last given `phase` (restoring [`last_phase`](Self::last_phase)).
+    pub fn resume_at(&mut self, phase: f32) {
+        self.previous = phase;
+    }
+
     /// The band phase of `height`, in `[0, pi]`.
     pub fn band_phase(&self, height: f32) -> f32 {
         let s = &self.spec;

@@ -399,10 +399,11 @@ struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// Continue from OUT/checkpoint.bin (same flags as the run that wrote it).
+    /// Continue from OUT/checkpoint.bin (same flags as the run that wrote it); with no
+    /// checkpoint there yet, start from scratch.
     #[arg(long)]
     resume: bool,
-    /// Steps between checkpoints written to OUT/checkpoint.bin.
+    /// Steps between checkpoints written to OUT/checkpoint.bin (0: none).
     #[arg(long, default_value_t = 10_000)]
     checkpoint_every: u64,
 }
@@ -433,6 +434,28 @@ struct ActorCriticArgs {
     /// results are the same bits at any count).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// DDPG/TD3: where the critic takes the action in (default: first-layer for DDPG, as its
+    /// paper and this one did; input for TD3, as Fujimoto et al. did).
+    #[arg(long, value_enum)]
+    critic_action: Option<CriticActionArg>,
+    /// DDPG/TD3: evaluate the current actor through the runtime every N environment steps,
+    /// appending `env_step,mean_return,mean_steps` to OUT/eval.csv (default 10,000; 0: never).
+    #[arg(long, value_name = "N")]
+    eval_every: Option<u64>,
+    /// DDPG/TD3: greedy episodes per evaluation during training (default 10).
+    #[arg(long, value_name = "M")]
+    eval_episodes: Option<usize>,
+    /// DDPG/TD3: seed of the evaluation environment during training (default 54321).
+    #[arg(long)]
+    eval_seed: Option<u64>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum CriticActionArg {
+    /// Beside the first hidden layer's output (Lillicrap et al.; this paper).
+    FirstLayer,
+    /// With the observation at the critic's input (Fujimoto et al.'s TD3).
+    Input,
 }
 
 /// DQN's hyperparameters; each defaults to `DqnConfig::default()`.
@@ -530,7 +553,8 @@ enum TableArg {
     Table1,
     /// Flying with Wind (the paper's Table 2).
     Table2,
-    /// Hopper and Walker with DDPG under the S, L and FT protocols (the paper's Table 3).
+    /// Hopper and Walker with DDPG under the S, L and FT protocols (the paper's Table 3), or
+    /// with --algo td3 TD3's table.
     Table3,
 }
 
@@ -542,12 +566,16 @@ struct ReproduceArgs {
     /// A reduced sweep (2 seeds, 5,000 steps, 100 evaluation episodes) for smoke tests.
     #[arg(long)]
     quick: bool,
-    /// Seeds per cell (default 5; 2 with --quick).
+    /// Seeds per cell (default 5, table3 3; 2 with --quick).
     #[arg(long)]
     seeds: Option<u64>,
-    /// Print every run as one shell command per line instead of running them.
+    /// Print every run as one shell command per line instead of running them (table3: in
+    /// stages, each headed by a `# stage N` line).
     #[arg(long, conflicts_with = "collect")]
     plan: bool,
+    /// With --plan, table3: only stage N's lines, with no comment lines (for a job array).
+    #[arg(long, requires = "plan", value_name = "N")]
+    stage: Option<u32>,
     /// Build the table from the finished run folders under DIR instead of running anything.
     #[arg(long, value_name = "DIR")]
     collect: Option<PathBuf>,
@@ -566,7 +594,7 @@ struct ReproduceArgs {
     /// Adam learning rate for every run of the sweep (default: each family's own, 1e-4).
     #[arg(long)]
     lr: Option<f64>,
-    /// Table 3: the short budget S in environment steps (L is 4 S; default 15,000; 2,000 with
+    /// Table 3: the short budget S in environment steps (L is 4 S; default 50,000; 2,000 with
     /// --quick).
     #[arg(long)]
     short_steps: Option<u64>,
@@ -1080,10 +1108,15 @@ fn train(a: TrainArgs) -> Result<()> {
         || ac.actor_lr.is_some()
         || ac.critic_lr.is_some()
         || ac.tau.is_some()
+        || ac.critic_action.is_some()
+        || ac.eval_every.is_some()
+        || ac.eval_episodes.is_some()
+        || ac.eval_seed.is_some()
     {
         return Err(Error::Usage(
-            "--protocol, --estimator, --estimator-from, --actor-lr, --critic-lr and --tau are \
-             DDPG's and TD3's (add --algo ddpg or td3 and a MuJoCo --env)"
+            "--protocol, --estimator, --estimator-from, --actor-lr, --critic-lr, --tau, \
+             --critic-action and --eval-* are DDPG's and TD3's (add --algo ddpg or td3 and a \
+             MuJoCo --env)"
                 .into(),
         ));
     }
@@ -1240,6 +1273,32 @@ fn training_progress(
     Ok((bar, on_episode))
 }
 
+/// The evaluation during training that `--eval-every`, `--eval-episodes` and `--eval-seed`
+/// ask for (Table 3's by default).
+fn periodic_eval(
+    ac: &ActorCriticArgs,
+) -> Result<Option<crate::experiments::locomotion::PeriodicEval>> {
+    let d = crate::experiments::table3::PERIODIC_EVAL;
+    let every = ac.eval_every.unwrap_or(d.every);
+    let episodes = ac.eval_episodes.unwrap_or(d.episodes);
+    if every == 0 {
+        if ac.eval_episodes.is_some() || ac.eval_seed.is_some() {
+            return Err(Error::Usage(
+                "--eval-episodes and --eval-seed need evaluations (--eval-every is 0)".into(),
+            ));
+        }
+        return Ok(None);
+    }
+    if episodes == 0 {
+        return Err(Error::Usage("--eval-episodes must be at least 1".into()));
+    }
+    Ok(Some(crate::experiments::locomotion::PeriodicEval {
+        every,
+        episodes,
+        seed: ac.eval_seed.unwrap_or(d.seed),
+    }))
+}
+
 /// `train` for DDPG and TD3 on the MuJoCo tasks.
 fn train_locomotion(a: TrainArgs) -> Result<()> {
     use crate::algos::actor_critic::{ActorCriticConfig, Learner};
@@ -1276,11 +1335,6 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
                 .into(),
         ));
     }
-    if a.resume {
-        return Err(Error::Usage(
-            "DDPG and TD3 runs do not checkpoint yet: --resume is DQN's and DRQN's".into(),
-        ));
-    }
     let ac = &a.actor_critic;
     let mut config = ActorCriticConfig::of(learner);
     config.batch = d.batch.unwrap_or(config.batch);
@@ -1289,9 +1343,24 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
     config.nets.actor_lr = ac.actor_lr.unwrap_or(config.nets.actor_lr);
     config.nets.critic_lr = ac.critic_lr.unwrap_or(config.nets.critic_lr);
     config.nets.tau = ac.tau.unwrap_or(config.nets.tau);
+    if let Some(c) = ac.critic_action {
+        config.nets.critic_action = match c {
+            CriticActionArg::FirstLayer => crate::algos::ddpg::CriticAction::FirstLayer,
+            CriticActionArg::Input => crate::algos::ddpg::CriticAction::Input,
+        };
+    }
     let estimator = match (&ac.estimator, &ac.estimator_from) {
         (Some(e), _) => Some(parse_estimator(e)?),
         (None, Some(path)) => {
+            if !path.exists() {
+                return Err(Error::Usage(format!(
+                    "--estimator-from {}: no such policy yet; it is written by the run in {}, \
+                     which must finish first (an earlier stage of a sweep's plan)",
+                    path.display(),
+                    path.parent()
+                        .map_or(".".into(), |p| p.display().to_string())
+                )));
+            }
             let e = locomotion::derive_estimator(body, &policy_file::read(path)?)?;
             println!(
                 "estimator from {}: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
@@ -1320,11 +1389,30 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
         estimator,
         config,
         threads: ac.threads,
+        eval: periodic_eval(ac)?,
     };
     let total = protocol.total_steps(spec.short_steps);
     let (bar, on_episode) = training_progress(total, a.quiet, 20)?;
-    let out = locomotion::train(&spec, on_episode)?;
+    let shown = bar.clone();
+    let on_eval = move |p: &crate::experiments::run::EvalPoint| {
+        shown.println(format!(
+            "step {}: evaluation return {:.1} ({:.0} steps per episode)",
+            p.env_step, p.mean_return, p.mean_steps
+        ));
+    };
+    let ck = crate::experiments::run::Checkpointing {
+        dir: &a.out,
+        every: a.checkpoint_every,
+        resume: a.resume,
+    };
+    let out = locomotion::train(&spec, Some(ck), on_episode, on_eval)?;
     bar.finish();
+    if let Some(step) = out.resumed_at {
+        eprintln!(
+            "resumed at step {step} from {}",
+            a.out.join("checkpoint.bin").display()
+        );
+    }
     crate::experiments::run::write(
         &a.out,
         &crate::experiments::run::RunOutput {
@@ -1332,6 +1420,12 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
             policy: out.policy,
         },
     )?;
+    if spec.eval.is_some() {
+        policy_file::write_atomic(
+            &a.out.join("eval.csv"),
+            crate::experiments::run::evals_csv(&out.evals).as_bytes(),
+        )?;
+    }
     if let Some(e) = out.estimator {
         println!(
             "phase estimator in the policy: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
@@ -1710,6 +1804,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     };
     if a.quick {
         (sweep.short_steps, sweep.seeds, sweep.eval_episodes) = (2_000, 2, 5);
+        (sweep.periodic.every, sweep.periodic.episodes) = (1_000, 2);
     }
     sweep.short_steps = a.short_steps.unwrap_or(sweep.short_steps);
     sweep.seeds = a.seeds.unwrap_or(sweep.seeds);
@@ -1724,11 +1819,36 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
         .or(a.out.clone())
         .unwrap_or_else(|| PathBuf::from(format!("runs/table3{suffix}")));
     if a.plan {
-        // The np S runs come first: every ip and phase S and L run reads its thresholds.
         let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
-        for p in &runs {
-            println!("{}", sweep.command_line(&exe, &dir, p));
+        let (first, rest): (Vec<&table3::Planned>, Vec<&table3::Planned>) =
+            runs.iter().partition(|p| sweep.is_threshold_source(p));
+        let stages = [first, rest];
+        let mut out = String::new();
+        match a.stage {
+            Some(n) => {
+                let stage = (n as usize)
+                    .checked_sub(1)
+                    .and_then(|i| stages.get(i))
+                    .ok_or_else(|| {
+                        Error::Usage(format!("--stage {n}: table3 has stages 1 and 2"))
+                    })?;
+                for p in stage {
+                    out.push_str(&sweep.command_line(&exe, &dir, p));
+                    out.push('\n');
+                }
+            }
+            None => {
+                out.push_str(&sweep.plan_header(&runs, workers(&a)));
+                for (i, stage) in stages.iter().enumerate() {
+                    out.push_str(&format!("# stage {}: {} runs\n", i + 1, stage.len()));
+                    for p in stage {
+                        out.push_str(&sweep.command_line(&exe, &dir, p));
+                        out.push('\n');
+                    }
+                }
+            }
         }
+        print_out(&out)?;
         return Ok(());
     }
     let start = std::time::Instant::now();
@@ -1749,7 +1869,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     md.push_str("
 ## Learning curves
 
-Training return over environment steps (exploration noise on), seed-mean and the band between the lowest and highest seed.
+`*_eval.png`: the evaluation return during training (greedy, through the runtime), and `*_train.png`: the training return (exploration noise on), over environment steps; the seed mean and the band between the lowest and highest seed.
 
 ");
     for p in &pngs {
@@ -1767,6 +1887,19 @@ Training return over environment steps (exploration noise on), seed-mean and the
     print!("{md}");
     eprintln!("wrote {}", path.display());
     Ok(())
+}
+
+/// Writes `text` to standard output; a reader that has gone away (a closed pipe, as with
+/// `| head`) ends the output quietly.
+fn print_out(text: &str) -> Result<()> {
+    use std::io::Write as _;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Error::Io {
+            path: "stdout".into(),
+            source: e,
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// Today's date (UTC) as YYYY-MM-DD, from the system clock.

@@ -8,6 +8,7 @@
 
 pub mod algos;
 pub mod bench;
+pub mod checkpoint;
 pub mod cli;
 pub mod envs;
 mod error;

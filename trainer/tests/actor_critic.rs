@@ -7,7 +7,8 @@ use phaserl_trainer::algos::actor_critic::{ActorCriticConfig, ActorCriticTrainin
 use phaserl_trainer::algos::ddpg::Ddpg;
 use phaserl_trainer::envs::{Action, ActionSpace, Body, Environment, Step};
 use phaserl_trainer::experiments::eval::evaluate;
-use phaserl_trainer::experiments::locomotion::{self, LocomotionSpec, Protocol};
+use phaserl_trainer::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
+use phaserl_trainer::experiments::run::Checkpointing;
 use phaserl_trainer::nn::Par;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -229,10 +230,11 @@ fn hopper_fine_tune_runs_are_deterministic_and_carry_their_estimator() {
             estimator: None,
             config,
             threads,
+            eval: None,
         }
     };
-    let a = locomotion::train(&spec(5, 1), |_| {}).unwrap();
-    let b = locomotion::train(&spec(5, 2), |_| {}).unwrap();
+    let a = locomotion::train(&spec(5, 1), None, |_| {}, |_| {}).unwrap();
+    let b = locomotion::train(&spec(5, 2), None, |_| {}, |_| {}).unwrap();
     assert_eq!(a.policy, b.policy);
     assert_eq!(a.episodes, b.episodes);
     // Episodes end on both sides of the switch at 350 steps, none after the 500th.
@@ -261,5 +263,111 @@ fn hopper_fine_tune_runs_are_deterministic_and_carry_their_estimator() {
     // S and L need thresholds for the variants that read the phase.
     let mut s = spec(5, 1);
     s.protocol = Protocol::Short;
-    assert!(locomotion::train(&s, |_| {}).is_err());
+    assert!(locomotion::train(&s, None, |_| {}, |_| {}).is_err());
+}
+
+/// A run resumed from any of its checkpoints (one copied away part-way, as a killed run would
+/// leave it) ends with the same policy, log and evaluations as the run that never stopped: DDPG
+/// and TD3, `np`, `ip` and `phase`, and fine-tuning across its switch; resumed at two threads.
+#[test]
+fn runs_resumed_from_a_checkpoint_end_with_the_same_bytes() {
+    let estimator = phaserl_export::EstimatorSpec {
+        height_index: 0,
+        velocity_index: 6,
+        phases: 8,
+        low: 1.1,
+        high: 1.3,
+    };
+    let base = std::env::temp_dir().join(format!("phaserl-ac-resume-{}", std::process::id()));
+    let cases = [
+        (Learner::Ddpg, Variant::NoPhase, Protocol::Short),
+        (Learner::Ddpg, Variant::InputPhase, Protocol::Short),
+        (
+            Learner::Td3,
+            Variant::Functioned { control_points: 4 },
+            Protocol::Short,
+        ),
+        (Learner::Td3, Variant::NoPhase, Protocol::Short),
+        (
+            Learner::Ddpg,
+            Variant::Functioned { control_points: 4 },
+            Protocol::FineTune,
+        ),
+    ];
+    for (learner, variant, protocol) in cases {
+        let mut config = small(learner);
+        config.learning_starts = 100;
+        let spec = LocomotionSpec {
+            body: Body::Hopper,
+            variant,
+            protocol,
+            short_steps: 600,
+            seed: 3,
+            estimator: Some(estimator),
+            config,
+            threads: 1,
+            eval: Some(PeriodicEval {
+                every: 150,
+                episodes: 2,
+                seed: 9,
+            }),
+        };
+        let name = format!("{}-{}-{}", learner.name(), variant.name(), protocol.name());
+        let (whole, part) = (
+            base.join(format!("{name}-whole")),
+            base.join(format!("{name}-part")),
+        );
+        let _ = std::fs::remove_dir_all(&whole);
+        std::fs::create_dir_all(&part).unwrap();
+        let ck = |dir| Checkpointing {
+            dir,
+            every: 100,
+            resume: true,
+        };
+        // Keep the checkpoint of step 300 (FT switches at 420) as an interruption would.
+        let mut kept = false;
+        let a = locomotion::train(
+            &spec,
+            Some(ck(&whole)),
+            |e| {
+                if !kept && e.env_step > 300 {
+                    std::fs::copy(whole.join("checkpoint.bin"), part.join("checkpoint.bin"))
+                        .unwrap();
+                    kept = true;
+                }
+            },
+            |_| {},
+        )
+        .unwrap();
+        assert!(kept, "{name}: an episode ended after step 300");
+        let resumed = LocomotionSpec {
+            threads: 2,
+            ..spec.clone()
+        };
+        let b = locomotion::train(&resumed, Some(ck(&part)), |_| {}, |_| {}).unwrap();
+        assert_eq!(b.resumed_at, Some(300), "{name}");
+        assert!(a.policy == b.policy, "{name}: the policies differ");
+        assert_eq!(a.episodes, b.episodes, "{name}: episodes");
+        assert_eq!(a.evals, b.evals, "{name}: evaluations");
+        assert_eq!(
+            a.evals.len(),
+            4,
+            "{name}: evaluations at 150, 300, 450, 600"
+        );
+        for f in ["log.csv", "eval.csv"] {
+            assert_eq!(
+                std::fs::read(whole.join(f)).unwrap(),
+                std::fs::read(part.join(f)).unwrap(),
+                "{name}: {f} as it grew"
+            );
+        }
+        // A spec that differs in one setting does not take the checkpoint.
+        let other = LocomotionSpec {
+            seed: 4,
+            ..spec.clone()
+        };
+        let e = locomotion::train(&other, Some(ck(&part)), |_| {}, |_| {}).unwrap_err();
+        assert!(e.to_string().contains("another run"), "{name}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&base);
 }

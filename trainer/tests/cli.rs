@@ -343,6 +343,20 @@ fn train_writes_log_policy_and_checkpoint_and_resumes() {
     let mut other = resume.clone();
     other[8] = "5";
     assert!(fails_cleanly(&phaserl(&other)).contains("another run"));
+    // So is a checkpoint with one flipped byte: one line that names the file, exit 1.
+    let ck = out.join("checkpoint.bin");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&ck, &bytes).unwrap();
+    let refused = phaserl(&resume);
+    assert_eq!(refused.status.code(), Some(1));
+    let err = fails_cleanly(&refused);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains(ck.to_str().unwrap()) && err.contains("checksum"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -797,7 +811,8 @@ fn train_ddpg_fine_tune_on_hopper_and_eval_it() {
         &["--variant", "ip", "--protocol", "s"][..],
         &["--variant", "np", "--protocol", "ft"],
         &["--variant", "np", "--lr", "0.1"],
-        &["--variant", "np", "--resume"],
+        &["--variant", "np", "--eval-episodes", "0"],
+        &["--variant", "np", "--eval-every", "0", "--eval-seed", "3"],
     ] {
         let mut args = vec![
             "train",

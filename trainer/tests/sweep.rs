@@ -158,3 +158,112 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("row2/phase/seed1/eval.json"));
 }
+
+/// Table 3's plan comes in two stages with every path quoted: a stage-2 line whose stage-1
+/// input is missing fails naming the run it waits for; a stage-1 line runs through `sh` into a
+/// folder whose name has a space and a quote, and running it again does nothing.
+#[test]
+fn table3_plan_is_staged_quoted_and_skips_finished_runs() {
+    let exe = env!("CARGO_BIN_EXE_phaserl");
+    let dir = tmp("t3 it's");
+    let plan = |extra: &[&str]| {
+        let out = Command::new(exe)
+            .args([
+                "reproduce",
+                "table3",
+                "--quick",
+                "--seeds",
+                "1",
+                "--plan",
+                "--out",
+            ])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let all = plan(&[]);
+    let stage_lines = |n: &str| -> Vec<String> {
+        let s = plan(&["--stage", n]);
+        assert!(s.lines().all(|l| l.starts_with("test -f '")), "{s}");
+        s.lines().map(str::to_owned).collect()
+    };
+    let (one, two) = (stage_lines("1"), stage_lines("2"));
+    assert_eq!(
+        (one.len(), two.len()),
+        (2, 12),
+        "2 bodies x (1 + 6) columns"
+    );
+    assert!(all.contains("# stage 1: 2 runs\n") && all.contains("# stage 2: 12 runs\n"));
+    assert!(
+        all.lines().next().unwrap().contains("about"),
+        "the estimate: {all}"
+    );
+    let commands: Vec<&str> = all.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(
+        commands,
+        one.iter()
+            .chain(&two)
+            .map(String::as_str)
+            .collect::<Vec<_>>()
+    );
+    assert!(one.iter().all(|l| !l.contains("--estimator-from")));
+    let sh = |line: &str| Command::new("sh").args(["-c", line]).output().unwrap();
+
+    // A stage-2 line that reads a threshold source before stage 1 ran.
+    let waiting = two.iter().find(|l| l.contains("--estimator-from")).unwrap();
+    let out = sh(waiting);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("must finish first") && err.contains("ddpg-np-s/seed1"),
+        "{err}"
+    );
+
+    // The hopper stage-1 run, through sh, then again (skipped: it has its eval.json).
+    let line = one.iter().find(|l| l.contains("hopper-v5")).unwrap();
+    let out = sh(line);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = dir.join("hopper-v5/ddpg-np-s/seed1");
+    for f in [
+        "policy.phrl",
+        "log.csv",
+        "eval.csv",
+        "eval.json",
+        "checkpoint.bin",
+    ] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    let eval = std::fs::read_to_string(run.join("eval.csv")).unwrap();
+    assert_eq!(
+        eval.lines().count(),
+        3,
+        "evaluations at 1000 and 2000 steps: {eval}"
+    );
+    let before = std::fs::metadata(run.join("policy.phrl"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let again = std::time::Instant::now();
+    assert!(sh(line).status.success());
+    assert!(
+        again.elapsed().as_secs_f64() < 2.0,
+        "a finished run is skipped"
+    );
+    let after = std::fs::metadata(run.join("policy.phrl"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(before, after);
+    let _ = std::fs::remove_dir_all(&dir);
+}

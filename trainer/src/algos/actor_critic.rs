@@ -7,6 +7,7 @@ use phaserl_runtime::Action;
 use phaserl_runtime::policy::to_bounds;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
 
 use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::dqn::EpisodeRecord;
@@ -18,7 +19,7 @@ use crate::policy_file::{self, PolicyMeta};
 use crate::{Error, Result};
 
 /// Which learner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Learner {
     /// Lillicrap et al. 2015, as the paper ran it.
     Ddpg,
@@ -37,7 +38,7 @@ impl Learner {
 }
 
 /// Everything the loop needs besides the networks' own hyperparameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ActorCriticConfig {
     /// Which learner.
     pub learner: Learner,
@@ -90,15 +91,18 @@ impl ActorCriticConfig {
 }
 
 /// The episode in progress.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct Episode {
     steps: u32,
     ret: f32,
     start_phase: f32,
 }
 
-/// A learner, its replay and its exploration, part-way through training.
-#[derive(Debug)]
+/// A learner, its replay and its exploration, part-way through training. It serialises (for
+/// checkpoints) everything that decides what comes next: the networks, optimisers, replay
+/// buffer, random source, exploration noise, step count and episodes; the batch and cache are
+/// scratch, and the thread count changes no bit (set it again with [`Self::set_threads`]).
+#[derive(Debug, Serialize, Deserialize)]
 pub struct ActorCriticTraining {
     config: ActorCriticConfig,
     agent: Ddpg,
@@ -110,9 +114,16 @@ pub struct ActorCriticTraining {
     steps: u64,
     episodes: Vec<EpisodeRecord>,
     current: Episode,
+    #[serde(skip)]
     batch: Batch,
+    #[serde(skip, default = "MlpCache::grouping_phases")]
     cache: MlpCache<f32>,
+    #[serde(skip, default = "sequential")]
     par: Par,
+}
+
+fn sequential() -> Par {
+    Par::Seq
 }
 
 impl ActorCriticTraining {
@@ -153,6 +164,12 @@ impl ActorCriticTraining {
     /// Environment steps taken.
     pub fn steps_done(&self) -> u64 {
         self.steps
+    }
+
+    /// Runs each update's independent passes on `par`'s threads from now on (the same bits at
+    /// every count).
+    pub fn set_threads(&mut self, par: Par) {
+        self.par = par;
     }
 
     /// Every finished episode so far.

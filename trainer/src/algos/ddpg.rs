@@ -1,26 +1,51 @@
 //! DDPG (Lillicrap et al. 2015) and TD3 (Fujimoto et al. 2018) learning steps with
 //! phase-functioned or plain networks.
 //!
-//! Actor: `obs -> 400 ReLU -> 300 ReLU -> act tanh`. Critic: `obs -> 400 ReLU`, then the action
-//! joins the first hidden layer's output: `[h1, a] -> 300 ReLU -> 1`. The critic is two `Mlp`s:
-//! the phase enters its first part as the variant says and (for `phase`) its second part through
-//! the spline too; input-phase variants append the phase to the observation only once.
+//! Actor: `obs -> 400 ReLU -> 300 ReLU -> act tanh`. The critic takes the action in where
+//! [`CriticAction`] says. DDPG's (and this paper's) critic: `obs -> 400 ReLU`, then the action
+//! joins the first hidden layer's output, `[h1, a] -> 300 ReLU -> 1`; as two `Mlp`s, the phase
+//! enters the first as the variant says and (for `phase`) the second through the spline too,
+//! while input-phase variants append the phase to the observation only once. TD3's critic
+//! (Fujimoto et al.'s code): `[obs, a] -> 400 ReLU -> 300 ReLU -> 1`, one `Mlp`.
 //!
 //! TD3 is DDPG with three changes, each a field of [`DdpgConfig`]: twin critics whose smaller
 //! target is the bootstrap, the actor (and the targets) updated every second critic update, and
-//! clipped Gaussian noise on the target action.
+//! clipped Gaussian noise on the target action; and it takes the action in at the critic's
+//! input.
 
 use phaserl_export::{Activation, Variant};
 use rand::Rng;
 use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
 
 use crate::Result;
 use crate::algos::noise::standard_normal;
 use crate::algos::replay::Batch;
 use crate::nn::{Adam, Mlp, MlpCache, Par, SoftTarget, pair};
 
+/// Where the critic takes the action in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CriticAction {
+    /// Beside the first hidden layer's output (Lillicrap et al.'s critic, which this paper
+    /// used): `obs -> 400 ReLU`, then `[h1, a] -> 300 ReLU -> 1`.
+    FirstLayer,
+    /// With the observation at the input (Fujimoto et al.'s TD3 critic):
+    /// `[obs, a] -> 400 ReLU -> 300 ReLU -> 1`.
+    Input,
+}
+
+impl CriticAction {
+    /// `first-layer` or `input`, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CriticAction::FirstLayer => "first-layer",
+            CriticAction::Input => "input",
+        }
+    }
+}
+
 /// DDPG's (or TD3's) hyperparameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DdpgConfig {
     /// Discount.
     pub gamma: f32,
@@ -40,6 +65,8 @@ pub struct DdpgConfig {
     pub target_noise: f32,
     /// The target noise is clipped to `+-target_noise_clip`.
     pub target_noise_clip: f32,
+    /// Where the critic takes the action in.
+    pub critic_action: CriticAction,
 }
 
 impl Default for DdpgConfig {
@@ -55,13 +82,14 @@ impl Default for DdpgConfig {
             policy_delay: 1,
             target_noise: 0.0,
             target_noise_clip: 0.0,
+            critic_action: CriticAction::FirstLayer,
         }
     }
 }
 
 impl DdpgConfig {
-    /// TD3's changes on the same networks: twin critics, policy delay 2, target noise 0.2
-    /// clipped at 0.5, both learning rates 1e-3 (Fujimoto et al.).
+    /// TD3's changes: twin critics, policy delay 2, target noise 0.2 clipped at 0.5, both
+    /// learning rates 1e-3, the action at the critic's input (Fujimoto et al.).
     pub fn td3() -> Self {
         DdpgConfig {
             actor_lr: 1e-3,
@@ -70,15 +98,20 @@ impl DdpgConfig {
             policy_delay: 2,
             target_noise: 0.2,
             target_noise_clip: 0.5,
+            critic_action: CriticAction::Input,
             ..DdpgConfig::default()
         }
     }
 }
 
-#[derive(Debug, Clone)]
+/// A critic: with [`CriticAction::FirstLayer`] the observation's own first layer (`body`) and
+/// the rest (`head`, whose inputs are the body's output, then the action); with
+/// [`CriticAction::Input`] only a `head`, whose inputs are the observation, then the action.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Critic {
-    body: Mlp<f32>,
+    body: Option<Mlp<f32>>,
     head: Mlp<f32>,
+    action_dim: usize,
 }
 
 #[derive(Debug)]
@@ -110,21 +143,49 @@ impl Critic {
         variant: Variant,
         obs: usize,
         act: usize,
-        hidden: [usize; 2],
+        config: &DdpgConfig,
         rng: &mut impl Rng,
     ) -> Result<Self> {
-        let body = Mlp::new(variant, &[obs, hidden[0]], &[Activation::Relu], rng)?;
-        let head_variant = match variant {
-            Variant::Functioned { .. } => variant,
-            _ => Variant::NoPhase,
+        let hidden = config.hidden;
+        let (body, head) = match config.critic_action {
+            CriticAction::FirstLayer => {
+                let body = Mlp::new(variant, &[obs, hidden[0]], &[Activation::Relu], rng)?;
+                let head_variant = match variant {
+                    Variant::Functioned { .. } => variant,
+                    _ => Variant::NoPhase,
+                };
+                let head = Mlp::new(
+                    head_variant,
+                    &[hidden[0] + act, hidden[1], 1],
+                    &[Activation::Relu, Activation::Linear],
+                    rng,
+                )?;
+                (Some(body), head)
+            }
+            CriticAction::Input => {
+                let head = Mlp::new(
+                    variant,
+                    &[obs + act, hidden[0], hidden[1], 1],
+                    &[Activation::Relu, Activation::Relu, Activation::Linear],
+                    rng,
+                )?;
+                (None, head)
+            }
         };
-        let head = Mlp::new(
-            head_variant,
-            &[hidden[0] + act, hidden[1], 1],
-            &[Activation::Relu, Activation::Linear],
-            rng,
-        )?;
-        Ok(Critic { body, head })
+        Ok(Critic {
+            body,
+            head,
+            action_dim: act,
+        })
+    }
+
+    /// The head's first action column: the body's output width, or the observation's.
+    fn action_column(&self) -> usize {
+        self.head.observation_dim() - self.action_dim
+    }
+
+    fn body_params(&self) -> usize {
+        self.body.as_ref().map_or(0, |b| b.params().len())
     }
 
     fn forward<'c>(
@@ -136,10 +197,16 @@ impl Critic {
         par: Par,
     ) -> Result<&'c [f32]> {
         let batch = phases.len();
-        let h = self.body.forward(obs, phases, batch, &mut c.body, par)?;
-        let (hw, aw) = (self.body.output_dim(), actions.len() / batch.max(1));
+        let (first, width) = match &self.body {
+            Some(body) => (
+                body.forward(obs, phases, batch, &mut c.body, par)?,
+                body.output_dim(),
+            ),
+            None => (obs, self.action_column()),
+        };
+        let aw = self.action_dim;
         c.joined.clear();
-        for (hr, ar) in h.chunks_exact(hw).zip(actions.chunks_exact(aw)) {
+        for (hr, ar) in first.chunks_exact(width).zip(actions.chunks_exact(aw)) {
             c.joined.extend_from_slice(hr);
             c.joined.extend_from_slice(ar);
         }
@@ -156,7 +223,9 @@ impl Critic {
         par: Par,
     ) {
         self.backward_head(c, d_q, g_head, par);
-        backward_body(&self.body, self.head_width(), c, g_body, par);
+        if let Some(body) = &self.body {
+            backward_body(body, self.head_width(), c, g_body, par);
+        }
     }
 
     /// The head's inputs: the body's output, then the action.
@@ -164,12 +233,17 @@ impl Critic {
         self.head.layers()[0].inputs
     }
 
-    /// The head's part of [`Self::backward`]; it leaves the gradient with respect to the head's
-    /// inputs in `c`.
+    /// The head's part of [`Self::backward`]; with a body, it leaves the gradient with respect
+    /// to the head's inputs in `c` for the body's part.
     fn backward_head(&self, c: &mut CriticCache, d_q: &[f32], g_head: &mut [f32], par: Par) {
-        c.d_joined.resize(d_q.len() * self.head_width(), 0.0);
+        let d_in = if self.body.is_some() {
+            c.d_joined.resize(d_q.len() * self.head_width(), 0.0);
+            Some(c.d_joined.as_mut_slice())
+        } else {
+            None
+        };
         self.head
-            .backward(&mut c.head, d_q, Some(g_head), Some(&mut c.d_joined), par);
+            .backward(&mut c.head, d_q, Some(g_head), d_in, par);
     }
 
     /// The gradient of `d_q . Q` with respect to the actions alone (what the actor step
@@ -182,11 +256,22 @@ impl Critic {
         d_actions: &mut Vec<f32>,
         par: Par,
     ) {
-        let width = self.head.layers()[0].inputs;
-        let hw = self.body.output_dim();
-        d_actions.resize(d_q.len() * (width - hw), 0.0);
-        self.head
-            .input_gradient_from(&mut c.head, d_q, hw, d_actions, par);
+        let (from, act) = (self.action_column(), self.action_dim);
+        // The columns after the action are the input-phase variants' phase inputs.
+        let width = self.head_width() - from;
+        if width == act {
+            d_actions.resize(d_q.len() * act, 0.0);
+            self.head
+                .input_gradient_from(&mut c.head, d_q, from, d_actions, par);
+        } else {
+            c.d_joined.resize(d_q.len() * width, 0.0);
+            self.head
+                .input_gradient_from(&mut c.head, d_q, from, &mut c.d_joined, par);
+            d_actions.clear();
+            for row in c.d_joined.chunks_exact(width) {
+                d_actions.extend_from_slice(&row[..act]);
+            }
+        }
     }
 }
 
@@ -241,7 +326,7 @@ impl Workspace {
 }
 
 /// The actor, one or two critics, and their targets.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Networks {
     actor: Mlp<f32>,
     actor_target: Mlp<f32>,
@@ -304,7 +389,10 @@ fn td_targets(
 /// backward pass the weight-gradient GEMM beside the input-gradient one, and the halves of each
 /// Adam step. Every GEMM itself runs on one thread and every sum keeps its order, so the same
 /// seed gives bit-identical networks at every thread count.
-#[derive(Debug)]
+///
+/// It serialises (for checkpoints) its networks, optimisers and update count; the caches are
+/// scratch that every update rewrites.
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Ddpg {
     /// Hyperparameters.
     pub config: DdpgConfig,
@@ -312,7 +400,9 @@ pub struct Ddpg {
     actor_opt: Adam<f32>,
     /// Body and head optimisers of each critic.
     critic_opts: Vec<[Adam<f32>; 2]>,
+    #[serde(skip, default = "Workspace::new")]
     work: Workspace,
+    #[serde(skip)]
     target_noise: Vec<f32>,
     updates: u64,
 }
@@ -335,10 +425,10 @@ fn critic_step_overlapped(
 ) {
     critic.backward_head(cache, d_q, g_head, par);
     let width = critic.head_width();
-    let Critic { body, head } = critic;
+    let Critic { body, head, .. } = critic;
     let (t_body, t_head) = match target {
         Some(t) => (
-            Some(following(&mut t.body, tau)),
+            t.body.as_mut().map(|b| following(b, tau)),
             Some(following(&mut t.head, tau)),
         ),
         None => (None, None),
@@ -348,8 +438,10 @@ fn critic_step_overlapped(
     let [here, there] = head_opt.step_parts(head.params_mut(), g_head, t_head, at);
     pair::join(
         || {
-            backward_body(body, width, cache, g_body, Par::Seq);
-            body_opt.step_tracked(body.params_mut(), g_body, t_body, 1);
+            if let Some(body) = body {
+                backward_body(body, width, cache, g_body, Par::Seq);
+                body_opt.step_tracked(body.params_mut(), g_body, t_body, 1);
+            }
             here.run();
         },
         || there.run(),
@@ -388,7 +480,7 @@ impl Ddpg {
             rng,
         )?;
         let critics = (0..if config.twin_critics { 2 } else { 1 })
-            .map(|_| Critic::new(variant, obs, act, config.hidden, rng))
+            .map(|_| Critic::new(variant, obs, act, &config, rng))
             .collect::<Result<Vec<_>>>()?;
         Ok(Self::assemble(actor, critics, config))
     }
@@ -407,7 +499,7 @@ impl Ddpg {
                 .iter()
                 .map(|c| {
                     [
-                        adam(c.body.params().len(), config.critic_lr),
+                        adam(c.body_params(), config.critic_lr),
                         adam(c.head.params().len(), config.critic_lr),
                     ]
                 })
@@ -433,8 +525,9 @@ impl Ddpg {
         let variant = Variant::Functioned { control_points };
         let critic = |c: &Critic| -> Result<Critic> {
             Ok(Critic {
-                body: c.body.replicated(variant)?,
+                body: c.body.as_ref().map(|b| b.replicated(variant)).transpose()?,
                 head: c.head.replicated(variant)?,
+                action_dim: c.action_dim,
             })
         };
         let mut d = Self::assemble(
@@ -561,7 +654,7 @@ impl Ddpg {
         // Zero: the last Adam step cleared them.
         for (grads, critic) in w.critic_grads.iter_mut().zip(&self.net.critics) {
             let [body, head] = grads;
-            body.resize(critic.body.params().len(), 0.0);
+            body.resize(critic.body_params(), 0.0);
             head.resize(critic.head.params().len(), 0.0);
         }
         // The critics' targets follow them in their Adam steps when the actor (and so the
@@ -605,11 +698,12 @@ impl Ddpg {
                     critics.iter_mut().zip(critic_targets).zip(opts).zip(grads)
                 {
                     let (body, head) = (&mut target.body, &mut target.head);
-                    let (body, head) = (
-                        actor_due.then(|| following(body, tau)),
-                        actor_due.then(|| following(head, tau)),
-                    );
-                    body_opt.step_tracked(critic.body.params_mut(), g_body, body, threads);
+                    let head = actor_due.then(|| following(head, tau));
+                    if let (Some(online), body) = (&mut critic.body, body) {
+                        let body = body.as_mut().filter(|_| actor_due);
+                        let body = body.map(|b| following(b, tau));
+                        body_opt.step_tracked(online.params_mut(), g_body, body, threads);
+                    }
                     head_opt.step_tracked(critic.head.params_mut(), g_head, head, threads);
                 }
             }
@@ -699,19 +793,29 @@ mod tests {
     }
 
     /// The critic's gradient with respect to the action (what the actor step follows) against
-    /// central finite differences of the critic's output: plain, per-sample mixed and (phases
-    /// that repeat) group-mixed layers, on one thread and on two.
+    /// central finite differences of the critic's output: plain, input-phase, per-sample mixed
+    /// and (phases that repeat) group-mixed layers, the action at the first layer and at the
+    /// input, on one thread and on two.
     #[test]
     fn critic_action_gradient_matches_finite_differences() {
         let tau = std::f32::consts::TAU;
-        for (variant, repeating) in [
+        let cases = [
             (Variant::NoPhase, false),
             (Variant::InputSinCos, false),
             (Variant::Functioned { control_points: 4 }, false),
             (Variant::Functioned { control_points: 4 }, true),
-        ] {
+        ];
+        let entries = [CriticAction::FirstLayer, CriticAction::Input];
+        for ((variant, repeating), entry) in
+            cases.into_iter().flat_map(|c| entries.map(move |e| (c, e)))
+        {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
-            let critic = Critic::new(variant, 3, 2, [24, 12], &mut rng).unwrap();
+            let config = DdpgConfig {
+                hidden: [24, 12],
+                critic_action: entry,
+                ..DdpgConfig::default()
+            };
+            let critic = Critic::new(variant, 3, 2, &config, &mut rng).unwrap();
             let n = 16;
             let mut b = batch(n);
             if repeating {
@@ -748,7 +852,7 @@ mod tests {
                     let numeric = (q_at(eps) - q_at(-eps)) / (2.0 * eps);
                     assert!(
                         (numeric - d_a[j]).abs() <= 1e-2 * numeric.abs().max(0.1),
-                        "{variant:?} {par:?} action {j}: {} vs {numeric}",
+                        "{variant:?} {entry:?} {par:?} action {j}: {} vs {numeric}",
                         d_a[j]
                     );
                 }
@@ -757,7 +861,7 @@ mod tests {
     }
 
     /// The same seed gives bit-identical networks, at one thread and at two alike, for DDPG and
-    /// TD3, plain and phase-functioned, with phases that repeat (mixed by phase group) and phases
+    /// TD3 with either critic, plain and phase-functioned, with phases that repeat (mixed by phase group) and phases
     /// that do not. The widths are large enough for two threads to split a plain layer's outputs
     /// (48 into 16 and 32, 40 into 16 and 24).
     #[test]
@@ -783,10 +887,16 @@ mod tests {
             params
         };
         let variants = [Variant::NoPhase, Variant::Functioned { control_points: 4 }];
-        for (variant, config) in variants
-            .into_iter()
-            .flat_map(|v| [(v, DdpgConfig::default()), (v, DdpgConfig::td3())])
-        {
+        // Each learner with both critics, so that DDPG's overlapped one-critic step runs with
+        // and without a body.
+        let with = |c: DdpgConfig, critic_action| DdpgConfig { critic_action, ..c };
+        let configs = [
+            DdpgConfig::default(),
+            with(DdpgConfig::default(), CriticAction::Input),
+            DdpgConfig::td3(),
+            with(DdpgConfig::td3(), CriticAction::FirstLayer),
+        ];
+        for (variant, config) in variants.into_iter().flat_map(|v| configs.map(|c| (v, c))) {
             for repeating in [false, true] {
                 let one = run(variant, config, repeating, Par::Seq);
                 assert_eq!(one, run(variant, config, repeating, Par::Seq));

@@ -13,7 +13,7 @@ pub fn standard_normal(rng: &mut Xoshiro256PlusPlus) -> f32 {
 }
 
 /// How exploratory actions are perturbed.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Exploration {
     /// `x += theta (0 - x) + sigma N(0, 1)` per step, reset at every episode's start
     /// (Lillicrap et al.: theta 0.15, sigma 0.2), temporally correlated as momentum-driven
@@ -32,7 +32,7 @@ pub enum Exploration {
 }
 
 /// The running state of an [`Exploration`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Noise {
     kind: Exploration,
     state: Vec<f32>,

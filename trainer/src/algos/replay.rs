@@ -43,8 +43,10 @@ pub struct Batch {
     pub done: Vec<f32>,
 }
 
-/// A ring buffer of the last `capacity` transitions.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+/// A ring buffer of the last `capacity` transitions. It serialises (for checkpoints) only the
+/// transitions it holds, so a checkpoint early in a run with a million-transition capacity is
+/// small.
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReplayBuffer {
     capacity: usize,
     obs_dim: usize,
@@ -61,6 +63,93 @@ pub struct ReplayBuffer {
     /// Which episode each transition belongs to, counted from 0.
     episodes: Vec<u64>,
     episode: u64,
+}
+
+/// The serialised form of a [`ReplayBuffer`]: its sizes and the first `len` rows of each
+/// column (a buffer that has not wrapped holds rows `0..len`; one that has, every row).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct StoredReplay<C> {
+    capacity: usize,
+    obs_dim: usize,
+    action_dim: usize,
+    len: usize,
+    head: usize,
+    episode: u64,
+    obs: C,
+    next_obs: C,
+    actions: C,
+    phases: C,
+    next_phases: C,
+    rewards: C,
+    done: C,
+    episodes: Vec<u64>,
+}
+
+impl serde::Serialize for ReplayBuffer {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (n, d, a) = (self.len, self.obs_dim, self.action_dim);
+        StoredReplay::<&[f32]> {
+            capacity: self.capacity,
+            obs_dim: d,
+            action_dim: a,
+            len: n,
+            head: self.head,
+            episode: self.episode,
+            obs: &self.obs[..n * d],
+            next_obs: &self.next_obs[..n * d],
+            actions: &self.actions[..n * a],
+            phases: &self.phases[..n],
+            next_phases: &self.next_phases[..n],
+            rewards: &self.rewards[..n],
+            done: &self.done[..n],
+            episodes: self.episodes[..n].to_vec(),
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for ReplayBuffer {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = StoredReplay::<Vec<f32>>::deserialize(d)?;
+        let (c, n, od, ad) = (s.capacity, s.len, s.obs_dim, s.action_dim);
+        let wrapped = n == c;
+        let consistent = c >= 1
+            && n <= c
+            && (s.head == n || (wrapped && s.head < c))
+            && n.checked_mul(od.max(ad)).is_some()
+            && s.obs.len() == n * od
+            && s.next_obs.len() == n * od
+            && s.actions.len() == n * ad
+            && [&s.phases, &s.next_phases, &s.rewards, &s.done]
+                .iter()
+                .all(|v| v.len() == n)
+            && s.episodes.len() == n;
+        if !consistent {
+            return Err(serde::de::Error::custom("inconsistent replay buffer"));
+        }
+        let grow = |mut v: Vec<f32>, width: usize| {
+            v.resize(c * width, 0.0);
+            v
+        };
+        let mut episodes = s.episodes;
+        episodes.resize(c, 0);
+        Ok(ReplayBuffer {
+            capacity: c,
+            obs_dim: od,
+            action_dim: ad,
+            len: n,
+            head: s.head,
+            obs: grow(s.obs, od),
+            next_obs: grow(s.next_obs, od),
+            actions: grow(s.actions, ad),
+            phases: grow(s.phases, 1),
+            next_phases: grow(s.next_phases, 1),
+            rewards: grow(s.rewards, 1),
+            done: grow(s.done, 1),
+            episodes,
+            episode: s.episode,
+        })
+    }
 }
 
 /// Sequences of consecutive steps, time-major: entry `t` of each field holds step `t` of every
@@ -297,5 +386,31 @@ mod tests {
             5,
             "uniform sampling reaches every stored transition"
         );
+    }
+
+    /// A checkpoint holds only the stored rows, and reads back as the same buffer, before and
+    /// after it wraps; a corrupted size is refused.
+    #[test]
+    fn serialises_only_what_it_holds() {
+        for pushed in [0, 3, 5, 12] {
+            let mut b = ReplayBuffer::new(5, 2, 1);
+            for v in 0..pushed {
+                push(&mut b, v as f32);
+            }
+            let bytes = postcard::to_allocvec(&b).unwrap();
+            let back: ReplayBuffer = postcard::from_bytes(&bytes).unwrap();
+            assert_eq!(back, b, "{pushed} pushed");
+            let full = postcard::to_allocvec(&ReplayBuffer::new(1000, 2, 1)).unwrap();
+            assert!(
+                full.len() < 64,
+                "an empty buffer stores no rows: {} bytes",
+                full.len()
+            );
+        }
+        let mut b = ReplayBuffer::new(5, 2, 1);
+        push(&mut b, 1.0);
+        let mut stored = postcard::to_allocvec(&b).unwrap();
+        stored[3] = 4; // len 4 with one row stored
+        assert!(postcard::from_bytes::<ReplayBuffer>(&stored).is_err());
     }
 }

@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use mujoco_rs::prelude::{MjData, MjModel};
+use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use phaserl_export::EstimatorSpec;
 use phaserl_runtime::PhaseEstimator;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -186,17 +186,22 @@ impl Locomotion {
 
     /// `qpos[1:]` then `clip(qvel, -10, 10)`, and the phase of it.
     fn observe(&mut self) {
+        self.read_observation();
+        if let Some(e) = &mut self.estimator {
+            // Observations of a simulation that has not blown up are finite; a non-finite one
+            // keeps the previous phase (the episode is ending anyway: it is unhealthy).
+            self.phase = e.phase(&self.obs).unwrap_or(self.phase);
+        }
+    }
+
+    /// `qpos[1:]` then `clip(qvel, -10, 10)`, in f64 and in f32.
+    fn read_observation(&mut self) {
         self.obs64.clear();
         self.obs64.extend_from_slice(&self.data.qpos()[1..]);
         self.obs64
             .extend(self.data.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
         self.obs.clear();
         self.obs.extend(self.obs64.iter().map(|&v| v as f32));
-        if let Some(e) = &mut self.estimator {
-            // Observations of a simulation that has not blown up are finite; a non-finite one
-            // keeps the previous phase (the episode is ending anyway: it is unhealthy).
-            self.phase = e.phase(&self.obs).unwrap_or(self.phase);
-        }
     }
 
     /// The observation in f64, as Gymnasium returns it.
@@ -230,6 +235,23 @@ impl Locomotion {
             truncated: self.steps >= MAX_STEPS,
         }
     }
+}
+
+/// MuJoCo's state selection for an exact continuation: positions, velocities, actuator and
+/// plugin state, controls and applied forces, the time, and the solver's warm start.
+const SIMULATION_STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
+
+/// What [`Environment::save_state`] keeps of a [`Locomotion`]: with the same body built, the
+/// next step from it gives the same bits as the next step of the task that saved it.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct LocomotionState {
+    body: Body,
+    simulation: Vec<f64>,
+    rng: Xoshiro256PlusPlus,
+    steps: u32,
+    phase: f32,
+    /// The estimator and the phase it gave last.
+    estimator: Option<(EstimatorSpec, f32)>,
 }
 
 impl Environment for Locomotion {
@@ -268,6 +290,45 @@ impl Environment for Locomotion {
 
     fn phase(&self) -> f32 {
         self.phase
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>> {
+        super::save_serde(&LocomotionState {
+            body: self.body,
+            simulation: self.data.state(SIMULATION_STATE).into_vec(),
+            rng: self.rng.clone(),
+            steps: self.steps,
+            phase: self.phase,
+            estimator: self.estimator.map(|e| (*e.spec(), e.last_phase())),
+        })
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<()> {
+        let s: LocomotionState = super::load_serde(state)?;
+        let size = self.data.model().state_size(SIMULATION_STATE);
+        if s.body != self.body || s.simulation.len() != size {
+            return Err(Error::Checkpoint(format!(
+                "the saved environment is not {} ({} state values, expected {size})",
+                self.body.name(),
+                s.simulation.len()
+            )));
+        }
+        self.data
+            .set_state(&s.simulation, SIMULATION_STATE)
+            .map_err(|e| Error::Checkpoint(format!("{}: {e}", self.body.name())))?;
+        self.rng = s.rng;
+        self.steps = s.steps;
+        self.phase = s.phase;
+        self.estimator = match s.estimator {
+            Some((spec, last)) => {
+                let mut e = PhaseEstimator::new(spec)?;
+                e.resume_at(last);
+                Some(e)
+            }
+            None => None,
+        };
+        self.read_observation();
+        Ok(())
     }
 
     fn step(&mut self, action: Action<'_>) -> Step {

@@ -13,10 +13,13 @@
 
 use phaserl_export::{EstimatorSpec, Provenance, Variant};
 use phaserl_runtime::{PhaseEstimator, Policy, Workspace};
+use serde::{Deserialize, Serialize};
 
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
 use crate::algos::dqn::EpisodeRecord;
 use crate::envs::{Action, Body, Environment, Locomotion};
+use crate::experiments::eval::evaluate;
+use crate::experiments::run::{Checkpointing, EvalPoint, LiveLogs, next_multiple};
 use crate::nn::par_from_threads;
 use crate::policy_file::TRAINER_VERSION;
 use crate::{Error, Result};
@@ -131,6 +134,20 @@ pub fn derive_estimator(body: Body, policy: &[u8]) -> Result<EstimatorSpec> {
     Ok(spec)
 }
 
+/// Evaluation during training (what Stable-Baselines3's `EvalCallback` gives): every `every`
+/// environment steps the current actor is exported and run greedily through the runtime for
+/// `episodes` episodes of a separate environment seeded with `seed` (the same episodes' starts
+/// every time). Training's own environment and random source are untouched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PeriodicEval {
+    /// Environment steps between evaluations.
+    pub every: u64,
+    /// Episodes per evaluation.
+    pub episodes: usize,
+    /// Seed of the evaluation environment.
+    pub seed: u64,
+}
+
 /// Everything that defines a locomotion run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocomotionSpec {
@@ -149,8 +166,41 @@ pub struct LocomotionSpec {
     pub estimator: Option<EstimatorSpec>,
     /// The learner and its hyperparameters.
     pub config: ActorCriticConfig,
-    /// Threads each update's batch is split over (results depend on it).
+    /// Threads each update's independent passes run on (the results are the same bits at
+    /// every count).
     pub threads: usize,
+    /// Evaluation during training, if any.
+    pub eval: Option<PeriodicEval>,
+}
+
+impl LocomotionSpec {
+    /// What a checkpoint of this run is checked against: every setting that changes its files
+    /// (not the thread count, which changes no bit).
+    pub fn identity(&self) -> String {
+        format!(
+            "{} {} variant {} protocol {} steps {} seed {} estimator {:?} {:?} eval {:?}",
+            self.config.learner.name(),
+            self.body.name(),
+            self.variant.name(),
+            self.protocol.name(),
+            self.short_steps,
+            self.seed,
+            self.estimator,
+            self.config,
+            self.eval
+        )
+    }
+
+    /// Environment steps in all.
+    pub fn total_steps(&self) -> u64 {
+        self.protocol.total_steps(self.short_steps)
+    }
+
+    /// The step at which fine-tuning switches from `np` to `phase` (fine-tuning only).
+    pub fn fine_tune_at(&self) -> Option<u64> {
+        (self.protocol == Protocol::FineTune)
+            .then(|| ((self.short_steps as f64) * FINE_TUNE_SPLIT).round() as u64)
+    }
 }
 
 /// What a finished locomotion run produced.
@@ -158,16 +208,39 @@ pub struct LocomotionSpec {
 pub struct LocomotionOutput {
     /// Every training episode.
     pub episodes: Vec<EpisodeRecord>,
+    /// Every evaluation during training.
+    pub evals: Vec<EvalPoint>,
     /// The exported actor (with its estimator when it reads a phase).
     pub policy: Vec<u8>,
     /// The estimator it trained with.
     pub estimator: Option<EstimatorSpec>,
+    /// The step it resumed from, when it did.
+    pub resumed_at: Option<u64>,
 }
 
-/// Trains `spec`, calling `on_episode` after every episode.
+/// What a locomotion checkpoint holds besides the run's identity.
+#[derive(Serialize, Deserialize)]
+struct LocomotionCheckpoint {
+    training: ActorCriticTraining,
+    env_state: Vec<u8>,
+    /// Whether the networks are the ones the run ends with (false only before fine-tuning's
+    /// switch).
+    switched: bool,
+    /// The estimator the networks read (fine-tuning's, once derived).
+    estimator: Option<EstimatorSpec>,
+    evals: Vec<EvalPoint>,
+}
+
+/// Trains `spec`, calling `on_episode` after every episode and `on_eval` after every
+/// evaluation. With `ck`, it keeps the run folder's `log.csv` (and, with evaluations,
+/// `eval.csv`) growing, checkpoints every `ck.every` steps and at the end, and resumes from the
+/// folder's checkpoint when asked: a resumed run ends with the same files as one that never
+/// stopped, at any thread count.
 pub fn train(
     spec: &LocomotionSpec,
+    ck: Option<Checkpointing<'_>>,
     mut on_episode: impl FnMut(&EpisodeRecord),
+    mut on_eval: impl FnMut(&EvalPoint),
 ) -> Result<LocomotionOutput> {
     let reads_phase = spec.variant != Variant::NoPhase;
     let estimator = match spec.protocol {
@@ -189,8 +262,10 @@ pub fn train(
         _ => None,
     };
     let par = par_from_threads(spec.threads.max(1));
+    let identity = spec.identity();
     let mut env = Locomotion::new(spec.body, spec.seed.wrapping_add(1), estimator)?;
-    let total = spec.protocol.total_steps(spec.short_steps);
+    let total = spec.total_steps();
+    let fine_tune_at = spec.fine_tune_at();
     let provenance = |steps| Provenance {
         environment: spec.body.name(),
         algorithm: spec.config.learner.name(),
@@ -198,37 +273,133 @@ pub fn train(
         training_steps: steps,
         trainer_version: TRAINER_VERSION,
     };
-    let (training, estimator) = if spec.protocol == Protocol::FineTune {
-        let start = ((spec.short_steps as f64) * FINE_TUNE_SPLIT).round() as u64;
-        let mut t =
-            ActorCriticTraining::new(&mut env, Variant::NoPhase, spec.config, spec.seed, par)?;
-        t.run(&mut env, start, &mut on_episode)?;
-        let np = t.policy_bytes(provenance(start), None)?;
-        let est = derive_estimator(spec.body, &np)?;
-        let mut config = spec.config;
-        config.nets.actor_lr *= FINE_TUNE_LR_SCALE;
-        config.nets.critic_lr *= FINE_TUNE_LR_SCALE;
-        let agent = t.agent().to_phase(FINE_TUNE_CONTROL_POINTS, config.nets)?;
-        let mut labeller = PhaseEstimator::new(est)?;
-        t.replay_mut().relabel_phases(|obs| {
-            // Each transition on its own: the estimator's memory only matters at a vertical
-            // velocity of exactly zero.
-            labeller.reset();
-            labeller.phase(obs).unwrap_or(0.0)
-        });
-        env.set_estimator(Some(est))?;
-        t.switch_agent(&mut env, agent, config);
-        t.run(&mut env, total, &mut on_episode)?;
-        (t, Some(est))
-    } else {
-        let mut t = ActorCriticTraining::new(&mut env, spec.variant, spec.config, spec.seed, par)?;
-        t.run(&mut env, total, &mut on_episode)?;
-        (t, estimator)
+    let mut resumed_at = None;
+    let mut state = match ck {
+        Some(c) if c.resuming() => {
+            let mut saved: LocomotionCheckpoint = crate::checkpoint::load(c.dir, &identity)?;
+            env.load_state(&saved.env_state)?;
+            saved.training.set_threads(par);
+            resumed_at = Some(saved.training.steps_done());
+            saved
+        }
+        _ => {
+            let start = if fine_tune_at.is_some() {
+                Variant::NoPhase
+            } else {
+                spec.variant
+            };
+            LocomotionCheckpoint {
+                training: ActorCriticTraining::new(&mut env, start, spec.config, spec.seed, par)?,
+                env_state: Vec::new(),
+                switched: fine_tune_at.is_none(),
+                estimator,
+                evals: Vec::new(),
+            }
+        }
     };
-    let policy = training.policy_bytes(provenance(total), estimator)?;
+    let mut logs = match ck {
+        Some(c) => Some(LiveLogs::start(
+            c.dir,
+            state.training.episodes(),
+            spec.eval.map(|_| state.evals.as_slice()),
+        )?),
+        None => None,
+    };
+    loop {
+        let step = state.training.steps_done();
+        if step >= total {
+            break;
+        }
+        let mut until = total;
+        if let (Some(at), false) = (fine_tune_at, state.switched) {
+            until = until.min(at);
+        }
+        if let Some(c) = ck {
+            until = until.min(c.next_after(step));
+        }
+        if let Some(e) = spec.eval {
+            until = until.min(next_multiple(step, e.every));
+        }
+        state.training.run(&mut env, until, |e| {
+            if let Some(l) = &mut logs {
+                l.episode(e);
+            }
+            on_episode(e);
+        })?;
+        if fine_tune_at == Some(until) && !state.switched {
+            let est = fine_tune_switch(spec, &mut state.training, &mut env, provenance(until))?;
+            state.estimator = Some(est);
+            state.switched = true;
+        }
+        if let Some(e) = spec
+            .eval
+            .filter(|e| e.every > 0 && until.is_multiple_of(e.every))
+        {
+            let bytes = state
+                .training
+                .policy_bytes(provenance(until), state.estimator)?;
+            let point = evaluate_now(spec.body, &bytes, until, e)?;
+            state.evals.push(point);
+            if let Some(l) = &mut logs {
+                l.evaluated(&point);
+            }
+            on_eval(&point);
+        }
+        if let Some(l) = &mut logs {
+            l.check()?;
+        }
+        if let Some(c) = ck.filter(|c| c.due(until, total)) {
+            state.env_state = env.save_state()?;
+            crate::checkpoint::save(c.dir, &identity, &state)?;
+        }
+    }
+    let policy = state
+        .training
+        .policy_bytes(provenance(total), state.estimator)?;
     Ok(LocomotionOutput {
-        episodes: training.episodes().to_vec(),
+        episodes: state.training.episodes().to_vec(),
+        evals: state.evals,
         policy,
-        estimator,
+        estimator: state.estimator,
+        resumed_at,
+    })
+}
+
+/// Fine-tuning's switch: thresholds from the `np` agent's own motion, its weights copied into
+/// every control point of a `phase` agent at a tenth of the learning rates, the replay's phases
+/// recomputed with the new estimator, and the environment reading it from the next episode.
+fn fine_tune_switch(
+    spec: &LocomotionSpec,
+    t: &mut ActorCriticTraining,
+    env: &mut Locomotion,
+    provenance: Provenance<'_>,
+) -> Result<EstimatorSpec> {
+    let np = t.policy_bytes(provenance, None)?;
+    let est = derive_estimator(spec.body, &np)?;
+    let mut config = spec.config;
+    config.nets.actor_lr *= FINE_TUNE_LR_SCALE;
+    config.nets.critic_lr *= FINE_TUNE_LR_SCALE;
+    let agent = t.agent().to_phase(FINE_TUNE_CONTROL_POINTS, config.nets)?;
+    let mut labeller = PhaseEstimator::new(est)?;
+    t.replay_mut().relabel_phases(|obs| {
+        // Each transition on its own: the estimator's memory only matters at a vertical
+        // velocity of exactly zero.
+        labeller.reset();
+        labeller.phase(obs).unwrap_or(0.0)
+    });
+    env.set_estimator(Some(est))?;
+    t.switch_agent(env, agent, config);
+    Ok(est)
+}
+
+/// One evaluation during training of the policy `bytes` (through the runtime).
+fn evaluate_now(body: Body, bytes: &[u8], step: u64, e: PeriodicEval) -> Result<EvalPoint> {
+    let policy = Policy::from_bytes(bytes)?;
+    let mut env = Locomotion::new(body, e.seed, None)?;
+    let stats = evaluate(&mut env, Some(&policy), e.episodes, e.seed)?;
+    Ok(EvalPoint {
+        env_step: step,
+        mean_return: stats.ret.mean,
+        mean_steps: stats.steps.mean,
     })
 }

@@ -1,6 +1,5 @@
 //! One training run: what it trains on, and the files it leaves in its folder.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use phaserl_export::{Head, Provenance, Variant};
@@ -123,47 +122,172 @@ pub struct RunOutput {
     pub policy: Vec<u8>,
 }
 
+/// The header of a run's `log.csv`.
+pub const LOG_HEADER: &str = "episode,env_step,start_phase,steps,return";
+/// The header of a run's `eval.csv`.
+pub const EVAL_HEADER: &str = "env_step,mean_return,mean_steps";
+
+fn log_line(e: &EpisodeRecord) -> String {
+    format!(
+        "{},{},{},{},{}\n",
+        e.index, e.env_step, e.start_phase, e.steps, e.ret
+    )
+}
+
+fn eval_line(p: &EvalPoint) -> String {
+    format!("{},{},{}\n", p.env_step, p.mean_return, p.mean_steps)
+}
+
 /// The CSV log of a run: one line per training episode.
 pub fn episodes_csv(episodes: &[EpisodeRecord]) -> String {
-    let mut s = String::from("episode,env_step,start_phase,steps,return\n");
+    let mut s = format!("{LOG_HEADER}\n");
     for e in episodes {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{}",
-            e.index, e.env_step, e.start_phase, e.steps, e.ret
-        );
+        s.push_str(&log_line(e));
     }
     s
 }
 
-/// A run's checkpoint file: everything needed to go on exactly where it stopped.
-pub const CHECKPOINT: &str = "checkpoint.bin";
+/// The CSV of a run's evaluations during training: one line per evaluation.
+pub fn evals_csv(points: &[EvalPoint]) -> String {
+    let mut s = format!("{EVAL_HEADER}\n");
+    for p in points {
+        s.push_str(&eval_line(p));
+    }
+    s
+}
 
-/// What a checkpoint holds: the run it belongs to, the training state, the environment's state
-/// and the episodes so far.
+/// One evaluation during training: the policy of that moment, run greedily through the runtime.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EvalPoint {
+    /// Environment steps trained when it was taken.
+    pub env_step: u64,
+    /// Mean return over its episodes.
+    pub mean_return: f64,
+    /// Mean steps per episode.
+    pub mean_steps: f64,
+}
+
+/// A run's checkpoint file: everything needed to go on exactly where it stopped.
+pub const CHECKPOINT: &str = crate::checkpoint::FILE;
+
+/// What a DQN or DRQN checkpoint holds besides the run's identity: the training state, the
+/// environment's state and the episodes so far.
 #[derive(Serialize, Deserialize)]
 #[serde(bound = "A: QAgent")]
 struct Checkpoint<A> {
-    env: EnvSpec,
-    variant: Variant,
-    seed: u64,
-    frames: usize,
-    dqn: DqnConfig,
-    recurrent: Option<SequenceConfig>,
     training: DqnTraining<A>,
     env_state: Vec<u8>,
     episodes: Vec<EpisodeRecord>,
 }
 
-/// How a run saves and resumes.
+/// How a run saves and resumes, in its folder.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Checkpointing<'a> {
-    /// Folder of `checkpoint.bin`.
+    /// The run folder: `checkpoint.bin`, and `log.csv` (and `eval.csv`) as they grow.
     pub dir: &'a Path,
-    /// Steps between checkpoints.
+    /// Steps between checkpoints; 0 writes none.
     pub every: u64,
-    /// Start from the folder's checkpoint instead of from scratch.
+    /// Start from the folder's checkpoint, if it has one, instead of from scratch.
     pub resume: bool,
+}
+
+impl Checkpointing<'_> {
+    /// The checkpoint to resume from, when asked to and there is one (stale temporaries of a
+    /// killed write are removed either way).
+    pub fn resuming(&self) -> bool {
+        crate::checkpoint::remove_stale_temporaries(self.dir);
+        self.resume && crate::checkpoint::path(self.dir).exists()
+    }
+
+    /// Whether a checkpoint is due after `step` steps of `total`.
+    pub fn due(&self, step: u64, total: u64) -> bool {
+        self.every > 0 && (step.is_multiple_of(self.every) || step >= total)
+    }
+
+    /// The next step after `step` at which a checkpoint is due (`u64::MAX` for none).
+    pub fn next_after(&self, step: u64) -> u64 {
+        next_multiple(step, self.every)
+    }
+}
+
+/// The first multiple of `every` after `step` (`u64::MAX` when `every` is 0).
+pub fn next_multiple(step: u64, every: u64) -> u64 {
+    step.checked_div(every)
+        .map_or(u64::MAX, |n| (n + 1).saturating_mul(every))
+}
+
+/// A run folder's growing files: a line of `log.csv` per finished episode and of `eval.csv`
+/// per evaluation, each flushed as it comes, so a killed run leaves what it had done. On resume
+/// they start again from what the checkpoint holds, so no line is lost or written twice. The
+/// first write error is kept and reported by [`LiveLogs::check`].
+#[derive(Debug)]
+pub struct LiveLogs {
+    log: std::fs::File,
+    eval: Option<std::fs::File>,
+    dir: std::path::PathBuf,
+    error: Option<Error>,
+}
+
+impl LiveLogs {
+    /// Writes `dir`'s `log.csv` with `episodes` (and, with `evals`, `eval.csv` with them),
+    /// atomically, and opens both to append to.
+    pub fn start(
+        dir: &Path,
+        episodes: &[EpisodeRecord],
+        evals: Option<&[EvalPoint]>,
+    ) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+        let open = |name: &str, text: String| -> Result<std::fs::File> {
+            let path = dir.join(name);
+            policy_file::write_atomic(&path, text.as_bytes())?;
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(&path)
+                .map_err(|source| Error::Io {
+                    path: path.display().to_string(),
+                    source,
+                })
+        };
+        Ok(LiveLogs {
+            log: open("log.csv", episodes_csv(episodes))?,
+            eval: evals.map(|p| open("eval.csv", evals_csv(p))).transpose()?,
+            dir: dir.to_path_buf(),
+            error: None,
+        })
+    }
+
+    fn append(&mut self, eval: bool, line: &str) {
+        use std::io::Write as _;
+        let (file, name) = match (eval, &mut self.eval) {
+            (true, Some(f)) => (f, "eval.csv"),
+            (true, None) => return,
+            (false, _) => (&mut self.log, "log.csv"),
+        };
+        if let Err(source) = file.write_all(line.as_bytes()) {
+            self.error.get_or_insert(Error::Io {
+                path: self.dir.join(name).display().to_string(),
+                source,
+            });
+        }
+    }
+
+    /// Appends a finished episode to `log.csv`.
+    pub fn episode(&mut self, e: &EpisodeRecord) {
+        self.append(false, &log_line(e));
+    }
+
+    /// Appends an evaluation to `eval.csv`.
+    pub fn evaluated(&mut self, p: &EvalPoint) {
+        self.append(true, &eval_line(p));
+    }
+
+    /// The first write error so far, if any.
+    pub fn check(&mut self) -> Result<()> {
+        self.error.take().map_or(Ok(()), Err)
+    }
 }
 
 /// Trains `spec`, calling `on_episode` after every episode, and returns the log and the policy.
@@ -190,6 +314,23 @@ pub fn train_checkpointed(
     }
 }
 
+impl RunSpec {
+    /// What a checkpoint of this run is checked against: every setting that changes its
+    /// results.
+    pub fn identity(&self) -> String {
+        format!(
+            "{} {} variant {} seed {} frames {} {:?} {:?}",
+            self.algorithm(),
+            self.env.name(),
+            self.variant.name(),
+            self.seed,
+            self.frames,
+            self.dqn,
+            self.recurrent
+        )
+    }
+}
+
 fn train_agent<A: QAgent>(
     spec: &RunSpec,
     ck: Option<Checkpointing<'_>>,
@@ -197,55 +338,38 @@ fn train_agent<A: QAgent>(
     fresh: impl FnOnce(&mut (dyn Environment + Send)) -> Result<DqnTraining<A>>,
 ) -> Result<RunOutput> {
     let mut env = spec.env.build(None, spec.seed, spec.frames)?;
+    let identity = spec.identity();
     let (mut training, mut episodes) = match ck {
-        Some(c) if c.resume => {
-            let path = c.dir.join(CHECKPOINT);
-            let bytes = policy_file::read(&path)?;
-            let saved: Checkpoint<A> = postcard::from_bytes(&bytes)
-                .map_err(|e| Error::Checkpoint(format!("{}: {e}", path.display())))?;
-            if saved.env != spec.env
-                || saved.variant != spec.variant
-                || saved.seed != spec.seed
-                || saved.frames != spec.frames
-                || saved.dqn != spec.dqn
-                || saved.recurrent != spec.recurrent
-            {
-                return Err(Error::Checkpoint(format!(
-                    "{} belongs to another run (give the same flags as the run that wrote it)",
-                    path.display()
-                )));
-            }
+        Some(c) if c.resuming() => {
+            let saved: Checkpoint<A> = crate::checkpoint::load(c.dir, &identity)?;
             env.load_state(&saved.env_state)?;
             (saved.training, saved.episodes)
         }
         _ => (fresh(&mut *env)?, Vec::new()),
     };
-    let every = ck.map_or(u64::MAX, |c| c.every.max(1));
+    let mut logs = ck
+        .map(|c| LiveLogs::start(c.dir, &episodes, None))
+        .transpose()?;
+    let total = spec.dqn.steps;
     while !training.finished() {
-        let until = (training.steps_done() / every + 1).saturating_mul(every);
+        let until = ck.map_or(u64::MAX, |c| c.next_after(training.steps_done()));
         training.run(&mut env, until, |e| {
             episodes.push(*e);
+            if let Some(l) = &mut logs {
+                l.episode(e);
+            }
             on_episode(e);
         })?;
-        if let Some(c) = ck {
+        if let Some(l) = &mut logs {
+            l.check()?;
+        }
+        if let Some(c) = ck.filter(|c| c.due(training.steps_done(), total)) {
             let saved = Checkpoint {
-                env: spec.env.clone(),
-                variant: spec.variant,
-                seed: spec.seed,
-                frames: spec.frames,
-                dqn: spec.dqn.clone(),
-                recurrent: spec.recurrent,
                 training: training.clone(),
                 env_state: env.save_state()?,
                 episodes: episodes.clone(),
             };
-            let bytes =
-                postcard::to_allocvec(&saved).map_err(|e| Error::Checkpoint(e.to_string()))?;
-            std::fs::create_dir_all(c.dir).map_err(|source| Error::Io {
-                path: c.dir.display().to_string(),
-                source,
-            })?;
-            policy_file::write_atomic(&c.dir.join(CHECKPOINT), &bytes)?;
+            crate::checkpoint::save(c.dir, &identity, &saved)?;
         }
     }
     let name = spec.env.name();
@@ -268,6 +392,7 @@ fn train_agent<A: QAgent>(
 }
 
 /// Writes a run's `log.csv` and `policy.phrl` into `dir` (created if needed), each atomically.
+/// (`log.csv` has the same bytes as the one that grew during training.)
 pub fn write(dir: &Path, out: &RunOutput) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|source| Error::Io {
         path: dir.display().to_string(),

@@ -1,12 +1,15 @@
 //! The paper's Table 3: DDPG's `np`, `ip` and `phase` variants on Hopper and Walker under the
-//! short, long and fine-tune protocols, each cell the mean over seeds of a 100-episode greedy
-//! evaluation through the runtime.
+//! short, long and fine-tune protocols, and the same comparison with TD3; each cell the mean
+//! over seeds of a 100-episode greedy evaluation through the runtime, beside the mean of the
+//! run's last five evaluations during training.
 //!
 //! The paper's budgets (10,000 and 40,000 episodes) do not fit two cores; the sweep uses
-//! [`SHORT_STEPS`] environment steps for S (and FT) and four times that for L, equal across
-//! variants. Every `ip` and `phase` run under S and L reads the thresholds derived from the `np`
-//! S run of the same body and seed, so those run first. A run whose `eval.json` exists is not
-//! run again: an interrupted sweep picks up where it stopped.
+//! [`SHORT_STEPS`] environment steps for S and four times that for L, equal across variants.
+//! Every `ip` and `phase` run under S and L reads the thresholds derived from a trained `np`
+//! run of the same body and seed (DDPG's `np` S, TD3's `np` L): those runs are stage 1, and
+//! everything else stage 2. Each run checkpoints as it goes; a run whose `eval.json` exists is
+//! not run again and a partial one resumes from its checkpoint, so an interrupted sweep picks up
+//! where it stopped.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -14,26 +17,46 @@ use std::path::{Path, PathBuf};
 use phaserl_export::Variant;
 
 use crate::algos::actor_critic::{ActorCriticConfig, Learner};
+use crate::algos::ddpg::CriticAction;
 use crate::envs::Body;
 use crate::experiments::eval::{Interval, evaluate};
-use crate::experiments::locomotion::{self, LocomotionSpec, Protocol};
+use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
 use crate::experiments::plot::StepCurve;
-use crate::experiments::run::{self, EnvSpec, RunOutput};
+use crate::experiments::run::{self, Checkpointing, EnvSpec, RunOutput};
 use crate::experiments::tables::{EvalRecord, read_eval};
 use crate::policy_file;
 use crate::{Error, Result};
 
-/// The short budget S in environment steps (L is four times this). Chosen so that the whole
-/// sweep (2 bodies x 7 cells x 3 seeds) finishes within about 2.5 hours on two cores.
-pub const SHORT_STEPS: u64 = 15_000;
+/// The short budget S in environment steps (L is four times this): where DDPG and TD3 start to
+/// hop on Hopper and walk on Walker2d.
+pub const SHORT_STEPS: u64 = 50_000;
 /// Seeds per cell.
 pub const SEEDS: u64 = 3;
-/// Evaluation episodes per run.
+/// Evaluation episodes per finished run.
 pub const EVAL_EPISODES: usize = 100;
 /// Seed of every evaluation.
 pub const EVAL_SEED: u64 = 54_321;
+/// Evaluation during training: every 10,000 steps, 10 episodes, the evaluation seed.
+pub const PERIODIC_EVAL: PeriodicEval = PeriodicEval {
+    every: 10_000,
+    episodes: 10,
+    seed: EVAL_SEED,
+};
+/// The periodic evaluations a cell's "last evaluations" figure averages (TD3's paper's habit).
+pub const LAST_EVALS: usize = 5;
+/// Steps between a run's checkpoints.
+pub const CHECKPOINT_EVERY: u64 = 10_000;
 /// The two bodies, in the paper's order.
 pub const BODIES: [Body; 2] = [Body::Hopper, Body::Walker2d];
+
+/// A column's budget: the short one, or four times it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Budget {
+    /// S.
+    Short,
+    /// L = 4 S.
+    Long,
+}
 
 /// One column of the table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,43 +65,63 @@ pub struct Column {
     pub variant: Variant,
     /// The protocol.
     pub protocol: Protocol,
+    /// The budget (implied by S and L; fine-tuning runs at either).
+    pub budget: Budget,
+    /// The critic's action entry, where the column departs from the learner's own.
+    pub critic_action: Option<CriticAction>,
 }
 
 const PHASE: Variant = Variant::Functioned { control_points: 4 };
 
-/// The paper's seven columns, in its order.
-pub const COLUMNS: [Column; 7] = [
+const fn column(variant: Variant, protocol: Protocol) -> Column {
     Column {
-        variant: Variant::NoPhase,
-        protocol: Protocol::Short,
+        variant,
+        protocol,
+        budget: match protocol {
+            Protocol::Long => Budget::Long,
+            _ => Budget::Short,
+        },
+        critic_action: None,
+    }
+}
+
+/// The paper's seven DDPG columns, in its order.
+pub const DDPG_COLUMNS: [Column; 7] = [
+    column(Variant::NoPhase, Protocol::Short),
+    column(Variant::NoPhase, Protocol::Long),
+    column(Variant::InputPhase, Protocol::Short),
+    column(Variant::InputPhase, Protocol::Long),
+    column(PHASE, Protocol::Short),
+    column(PHASE, Protocol::Long),
+    column(PHASE, Protocol::FineTune),
+];
+
+/// TD3's columns: the long budget for `np`, `ip` and `phase`, fine-tuning at the long budget
+/// (70% `np`, then 30% `phase`), and `np` with DDPG's critic (the action after the first layer)
+/// to show what the critic's shape does.
+pub const TD3_COLUMNS: [Column; 5] = [
+    column(Variant::NoPhase, Protocol::Long),
+    column(Variant::InputPhase, Protocol::Long),
+    column(PHASE, Protocol::Long),
+    Column {
+        budget: Budget::Long,
+        ..column(PHASE, Protocol::FineTune)
     },
     Column {
-        variant: Variant::NoPhase,
-        protocol: Protocol::Long,
-    },
-    Column {
-        variant: Variant::InputPhase,
-        protocol: Protocol::Short,
-    },
-    Column {
-        variant: Variant::InputPhase,
-        protocol: Protocol::Long,
-    },
-    Column {
-        variant: PHASE,
-        protocol: Protocol::Short,
-    },
-    Column {
-        variant: PHASE,
-        protocol: Protocol::Long,
-    },
-    Column {
-        variant: PHASE,
-        protocol: Protocol::FineTune,
+        critic_action: Some(CriticAction::FirstLayer),
+        ..column(Variant::NoPhase, Protocol::Long)
     },
 ];
 
-/// The paper's Table 3, in [`COLUMNS`] order.
+/// The columns of `learner`'s table.
+pub fn columns(learner: Learner) -> &'static [Column] {
+    match learner {
+        Learner::Ddpg => &DDPG_COLUMNS,
+        Learner::Td3 => &TD3_COLUMNS,
+    }
+}
+
+/// The paper's Table 3 (DDPG), in [`DDPG_COLUMNS`] order.
 fn paper(body: Body) -> [f64; 7] {
     match body {
         Body::Hopper => [
@@ -90,8 +133,21 @@ fn paper(body: Body) -> [f64; 7] {
     }
 }
 
+/// Training speed on this project's 2-core machine at one thread, environment steps per
+/// second (`phaserl bench --what ddpg-train`, results/bench-ddpg.md): what `--plan` estimates
+/// a sweep's time from. A second concurrent run costs each about a fifth (the last sweep ran
+/// 1.2 times the sum of its runs' times over two).
+fn steps_per_second(learner: Learner, variant: Variant) -> f64 {
+    match (learner, variant) {
+        (Learner::Ddpg, Variant::Functioned { .. }) => 192.0,
+        (Learner::Ddpg, _) => 568.0,
+        (Learner::Td3, Variant::Functioned { .. }) => 137.0,
+        (Learner::Td3, _) => 329.0,
+    }
+}
+
 impl Column {
-    /// `DDPG-NP (S)`, `Phase-DDPG (FT)`...
+    /// `DDPG-NP (S)`, `Phase-DDPG (FT)`, `Phase-TD3 (FT, L)`, `TD3-NP (L, first-layer critic)`.
     pub fn label(self, learner: Learner) -> String {
         let l = learner.name().to_uppercase();
         let v = match self.variant {
@@ -99,17 +155,44 @@ impl Column {
             Variant::InputPhase => format!("{l}-IP"),
             _ => format!("Phase-{l}"),
         };
-        format!("{v} ({})", self.protocol.name().to_uppercase())
+        let mut p = self.protocol.name().to_uppercase();
+        if self.protocol == Protocol::FineTune && self.budget == Budget::Long {
+            p.push_str(", L");
+        }
+        if let Some(c) = self.critic_action {
+            let _ = write!(p, ", {} critic", c.name());
+        }
+        format!("{v} ({p})")
     }
 
-    /// The run folder's name, e.g. `ddpg-phase-ft`.
+    /// The run folder's name, e.g. `ddpg-phase-ft`, `td3-phase-ft-l`, `td3-np-l-first-layer`.
     pub fn folder(self, learner: Learner) -> String {
-        format!(
+        let mut f = format!(
             "{}-{}-{}",
             learner.name(),
             self.variant.name(),
             self.protocol.name()
-        )
+        );
+        if self.protocol == Protocol::FineTune && self.budget == Budget::Long {
+            f.push_str("-l");
+        }
+        if let Some(c) = self.critic_action {
+            let _ = write!(f, "-{}", c.name());
+        }
+        f
+    }
+
+    /// The `--steps` of its runs: S, except fine-tuning at the long budget (4 S).
+    pub fn steps_flag(self, short: u64) -> u64 {
+        match (self.protocol, self.budget) {
+            (Protocol::FineTune, Budget::Long) => locomotion::LONG_FACTOR * short,
+            _ => short,
+        }
+    }
+
+    /// Environment steps its runs train for.
+    pub fn total_steps(self, short: u64) -> u64 {
+        self.protocol.total_steps(self.steps_flag(short))
     }
 }
 
@@ -135,8 +218,10 @@ pub struct Sweep {
     pub short_steps: u64,
     /// Seeds per cell, from 1.
     pub seeds: u64,
-    /// Evaluation episodes per run.
+    /// Evaluation episodes per finished run.
     pub eval_episodes: usize,
+    /// Evaluation during training.
+    pub periodic: PeriodicEval,
 }
 
 impl Default for Sweep {
@@ -146,17 +231,34 @@ impl Default for Sweep {
             short_steps: SHORT_STEPS,
             seeds: SEEDS,
             eval_episodes: EVAL_EPISODES,
+            periodic: PERIODIC_EVAL,
         }
     }
 }
 
+/// `s` quoted for a POSIX shell: in single quotes, each `'` as `'\''`.
+pub fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
 impl Sweep {
-    /// Every run: the `np` S runs first (the others read their thresholds), then the rest,
-    /// longest first so the workers finish together.
+    /// The column whose `np` policies set the others' thresholds.
+    fn threshold_column(&self) -> Column {
+        columns(self.learner)[0]
+    }
+
+    /// Whether `p` is a threshold source (stage 1).
+    pub fn is_threshold_source(&self, p: &Planned) -> bool {
+        p.column == self.threshold_column()
+    }
+
+    /// Every run: the threshold sources first (stage 1: the others read their thresholds),
+    /// then the rest (stage 2), longest first so that the workers finish together, and the
+    /// critic comparison last.
     pub fn plan(&self) -> Vec<Planned> {
         let mut runs = Vec::new();
         for body in BODIES {
-            for column in COLUMNS {
+            for &column in columns(self.learner) {
                 for seed in 1..=self.seeds {
                     runs.push(Planned {
                         body,
@@ -169,50 +271,98 @@ impl Sweep {
                 }
             }
         }
-        let cost = |p: &Planned| -> u64 {
-            let per_step = if matches!(p.column.variant, Variant::Functioned { .. }) {
-                4
-            } else {
-                1
+        runs.sort_by(|a, b| {
+            let key = |p: &Planned| {
+                (
+                    !self.is_threshold_source(p),
+                    p.column.critic_action.is_some(),
+                )
             };
-            p.column.protocol.total_steps(self.short_steps) * per_step
-        };
-        runs.sort_by_key(|p| (!is_threshold_source(p.column), std::cmp::Reverse(cost(p))));
+            key(a)
+                .cmp(&key(b))
+                .then(self.seconds(b).total_cmp(&self.seconds(a)))
+        });
         runs
     }
 
-    /// The `np` S policy whose motion sets `p`'s thresholds, for the runs that need one.
-    fn threshold_source(&self, dir: &Path, p: &Planned) -> Option<PathBuf> {
+    /// The estimated time of `p` on one core of this project's machine, in seconds.
+    pub fn seconds(&self, p: &Planned) -> f64 {
+        let c = p.column;
+        let total = c.total_steps(self.short_steps);
+        match c.fine_tune_split(self.short_steps) {
+            Some((np, phase)) => {
+                np as f64 / steps_per_second(self.learner, Variant::NoPhase)
+                    + phase as f64 / steps_per_second(self.learner, c.variant)
+            }
+            None => total as f64 / steps_per_second(self.learner, c.variant),
+        }
+    }
+
+    /// The `np` policy whose motion sets `p`'s thresholds, for the runs that need one.
+    pub fn threshold_source(&self, dir: &Path, p: &Planned) -> Option<PathBuf> {
         let reads_phase = p.column.variant != Variant::NoPhase;
         (reads_phase && p.column.protocol != Protocol::FineTune).then(|| {
             dir.join(p.body.name())
-                .join(THRESHOLD_SOURCE.folder(self.learner))
+                .join(self.threshold_column().folder(self.learner))
                 .join(format!("seed{}", p.seed))
                 .join("policy.phrl")
         })
     }
 
     /// The shell command that performs and evaluates `p` exactly as [`execute`](Self::execute)
-    /// does, for `--plan`.
+    /// does, for `--plan`: skipped when its `eval.json` exists, resumed from its checkpoint when
+    /// it has one, every path quoted.
     pub fn command_line(&self, exe: &str, dir: &Path, p: &Planned) -> String {
         let folder = dir.join(&p.folder);
-        let f = folder.display();
-        let estimator = self
-            .threshold_source(dir, p)
-            .map(|s| format!(" --estimator-from {}", s.display()))
-            .unwrap_or_default();
+        let q = |p: &Path| shell_quote(&p.display().to_string());
+        let f = q(&folder);
+        let exe = shell_quote(exe);
+        let mut extra = String::new();
+        if let Some(s) = self.threshold_source(dir, p) {
+            let _ = write!(extra, " --estimator-from {}", q(&s));
+        }
+        if let Some(c) = p.column.critic_action {
+            let _ = write!(extra, " --critic-action {}", c.name());
+        }
         format!(
-            "{exe} train --env {body} --algo {algo} --variant {variant} --protocol {protocol} \
-             --steps {steps} --seed {seed}{estimator} --out {f} --quiet && {exe} eval \
-             {f}/policy.phrl --env {body} --episodes {episodes} --seed {EVAL_SEED} --json \
-             --out {f}/eval.json",
+            "test -f {done} || {{ {exe} train --env {body} --algo {algo} --variant {variant} \
+             --protocol {protocol} --steps {steps} --seed {seed}{extra} --eval-every {every} \
+             --eval-episodes {eval_episodes} --eval-seed {eval_seed} --checkpoint-every \
+             {CHECKPOINT_EVERY} --out {f} --quiet --resume && {exe} eval {policy} --env {body} \
+             --episodes {episodes} --seed {EVAL_SEED} --json --out {done}; }}",
+            done = q(&folder.join("eval.json")),
+            policy = q(&folder.join("policy.phrl")),
             body = p.body.name(),
             variant = p.column.variant.name(),
             algo = self.learner.name(),
             protocol = p.column.protocol.name(),
-            steps = self.short_steps,
+            steps = p.column.steps_flag(self.short_steps),
             seed = p.seed,
+            every = self.periodic.every,
+            eval_episodes = self.periodic.episodes,
+            eval_seed = self.periodic.seed,
             episodes = self.eval_episodes,
+        )
+    }
+
+    /// `--plan`'s header: the runs, the stages and what depends on what, and the estimated time
+    /// with `workers` runs at a time.
+    pub fn plan_header(&self, runs: &[Planned], workers: usize) -> String {
+        let total: f64 = runs.iter().map(|p| self.seconds(p)).sum();
+        let workers = workers.max(1);
+        let slowdown = if workers > 1 { 1.2 } else { 1.0 };
+        let hours = total * slowdown / workers as f64 / 3600.0;
+        let first = self.threshold_column().label(self.learner);
+        format!(
+            "# reproduce table3 ({learner}): {n} runs in 2 stages, about {hours:.1} h with \
+             {workers} at a time on this project's 2-core machine ({cpu:.1} core-hours)\n\
+             # stage 1: the {first} runs; every ip and phase S and L line of stage 2 reads one \
+             of their policies (--estimator-from), so stage 1 must finish first. Within a stage \
+             the lines are independent. A line whose eval.json exists does nothing; an \
+             interrupted one resumes from its checkpoint.\n",
+            learner = self.learner.name(),
+            n = runs.len(),
+            cpu = total / 3600.0,
         )
     }
 
@@ -223,28 +373,43 @@ impl Sweep {
         } else {
             None
         };
+        let mut config = ActorCriticConfig::of(self.learner);
+        if let Some(c) = p.column.critic_action {
+            config.nets.critic_action = c;
+        }
         Ok(LocomotionSpec {
             body: p.body,
             variant: p.column.variant,
             protocol: p.column.protocol,
-            short_steps: self.short_steps,
+            short_steps: p.column.steps_flag(self.short_steps),
             seed: p.seed,
             estimator,
-            config: ActorCriticConfig::of(self.learner),
+            config,
             threads: 1,
+            eval: Some(self.periodic),
         })
     }
 
-    /// Trains, writes and evaluates one run (`log.csv`, `policy.phrl`, then `eval.json`).
+    /// Trains (resuming from the run's checkpoint when it has one), writes and evaluates one
+    /// run (`log.csv`, `eval.csv`, `policy.phrl`, then `eval.json`).
     pub fn execute(&self, dir: &Path, p: &Planned) -> Result<()> {
         let folder = dir.join(&p.folder);
-        let out = locomotion::train(&self.spec(dir, p)?, |_| {})?;
+        let ck = Checkpointing {
+            dir: &folder,
+            every: CHECKPOINT_EVERY,
+            resume: true,
+        };
+        let out = locomotion::train(&self.spec(dir, p)?, Some(ck), |_| {}, |_| {})?;
         run::write(
             &folder,
             &RunOutput {
                 episodes: out.episodes,
                 policy: out.policy.clone(),
             },
+        )?;
+        policy_file::write_atomic(
+            &folder.join("eval.csv"),
+            run::evals_csv(&out.evals).as_bytes(),
         )?;
         let env = EnvSpec::Locomotion { body: p.body };
         let policy = phaserl_runtime::Policy::from_bytes(&out.policy)?;
@@ -272,9 +437,8 @@ impl Sweep {
             .iter()
             .filter(|p| !dir.join(&p.folder).join("eval.json").exists())
             .collect();
-        let (first, rest): (Vec<&Planned>, Vec<&Planned>) = todo
-            .into_iter()
-            .partition(|p| is_threshold_source(p.column));
+        let (first, rest): (Vec<&Planned>, Vec<&Planned>) =
+            todo.into_iter().partition(|p| self.is_threshold_source(p));
         for stage in [first, rest] {
             super::in_parallel(&stage, workers, |p| {
                 self.execute(dir, p)?;
@@ -286,35 +450,64 @@ impl Sweep {
     }
 }
 
-const THRESHOLD_SOURCE: Column = COLUMNS[0];
-
-fn is_threshold_source(c: Column) -> bool {
-    c == THRESHOLD_SOURCE
+impl Column {
+    /// Fine-tuning's `np` and `phase` steps at `short`, for fine-tuning columns.
+    fn fine_tune_split(self, short: u64) -> Option<(u64, u64)> {
+        (self.protocol == Protocol::FineTune).then(|| {
+            let total = self.steps_flag(short);
+            let np = ((total as f64) * locomotion::FINE_TUNE_SPLIT).round() as u64;
+            (np, total - np)
+        })
+    }
 }
 
-/// A finished run: its evaluation and its training log.
+/// A finished run: its evaluation, its training log and its evaluations during training.
 #[derive(Debug, Clone)]
 pub struct Finished {
-    /// The evaluation.
+    /// The final policy's evaluation.
     pub eval: EvalRecord,
     /// `(env_step, return)` of every training episode.
     pub curve: StepCurve,
+    /// `(env_step, mean return)` of every evaluation during training.
+    pub evals: StepCurve,
 }
 
-fn read_log(path: &Path) -> Result<StepCurve> {
+impl Finished {
+    /// The mean return of the last [`LAST_EVALS`] evaluations during training.
+    pub fn last_evals(&self) -> Option<f64> {
+        let n = self.evals.len().min(LAST_EVALS);
+        (n > 0).then(|| {
+            self.evals[self.evals.len() - n..]
+                .iter()
+                .map(|e| e.1)
+                .sum::<f64>()
+                / n as f64
+        })
+    }
+}
+
+/// Columns 1 and `column` of a CSV file with a header line, as `(step, value)`.
+fn read_columns(path: &Path, column: usize) -> Result<StepCurve> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
         source,
     })?;
-    let bad = || Error::Usage(format!("{}: not a training log", path.display()));
+    let bad = |line: usize| {
+        Error::Usage(format!(
+            "{} line {line}: not a run's CSV line",
+            path.display()
+        ))
+    };
     text.lines()
+        .enumerate()
         .skip(1)
-        .filter(|l| !l.is_empty())
-        .map(|l| {
+        .filter(|(_, l)| !l.is_empty())
+        .map(|(i, l)| {
             let f: Vec<&str> = l.split(',').collect();
-            match (f.get(1).map(|v| v.parse()), f.get(4).map(|v| v.parse())) {
-                (Some(Ok(step)), Some(Ok(ret))) => Ok((step, ret)),
-                _ => Err(bad()),
+            let step = if column == 4 { f.get(1) } else { f.first() };
+            match (step.map(|v| v.parse()), f.get(column).map(|v| v.parse())) {
+                (Some(Ok(step)), Some(Ok(value))) => Ok((step, value)),
+                _ => Err(bad(i + 1)),
             }
         })
         .collect()
@@ -329,22 +522,35 @@ pub fn collect(dir: &Path, runs: &[Planned]) -> Result<Vec<Option<Finished>>> {
             if !eval_path.exists() {
                 return Ok(None);
             }
+            let evals = folder.join("eval.csv");
             Ok(Some(Finished {
                 eval: read_eval(&eval_path)?,
-                curve: read_log(&folder.join("log.csv"))?,
+                // log.csv: episode,env_step,start_phase,steps,return
+                curve: read_columns(&folder.join("log.csv"), 4)?,
+                // eval.csv: env_step,mean_return,mean_steps
+                evals: if evals.exists() {
+                    read_columns(&evals, 1)?
+                } else {
+                    Vec::new()
+                },
             }))
         })
         .collect()
 }
 
-/// A cell: the seed-mean of the runs' mean returns, its 95% interval over seeds, and each
-/// seed's value.
+/// A cell: over seeds, the mean of the final policies' mean returns and of the runs' last
+/// evaluations during training, each with its 95% interval, and each seed's values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
-    /// Over seeds.
+    /// The final policies' returns, over seeds.
     pub ret: Interval,
     /// Per seed, in seed order.
     pub seeds: Vec<f64>,
+    /// The mean of each run's last evaluations during training, over seeds (when they have
+    /// them).
+    pub last: Option<Interval>,
+    /// Per seed.
+    pub last_seeds: Vec<f64>,
 }
 
 /// The cell of `body` and `column` from the finished runs.
@@ -354,67 +560,102 @@ pub fn cell(
     body: Body,
     column: Column,
 ) -> Option<Cell> {
-    let seeds: Vec<f64> = runs
+    let done: Vec<&Finished> = runs
         .iter()
         .zip(finished)
         .filter(|(p, _)| p.body == body && p.column == column)
-        .filter_map(|(_, f)| f.as_ref().map(|f| f.eval.mean_return))
+        .filter_map(|(_, f)| f.as_ref())
         .collect();
+    let seeds: Vec<f64> = done.iter().map(|f| f.eval.mean_return).collect();
+    let last_seeds: Vec<f64> = done.iter().filter_map(|f| f.last_evals()).collect();
     (!seeds.is_empty()).then(|| Cell {
         ret: Interval::of(&seeds),
         seeds,
+        last: (!last_seeds.is_empty()).then(|| Interval::of(&last_seeds)),
+        last_seeds,
     })
 }
 
-/// The markdown of the table: ours, then the paper's, then every seed.
+/// The markdown of the table: ours (final policy, and the last evaluations during training),
+/// then the paper's, then every seed.
 pub fn markdown(
     sweep: &Sweep,
     runs: &[Planned],
     finished: &[Option<Finished>],
     command: &str,
 ) -> String {
+    let learner = sweep.learner;
+    let cols = columns(learner);
     let mut s = String::new();
     let _ = writeln!(
         s,
         "# Table 3: Hopper-v5 and Walker2d-v5 ({})\n",
-        sweep.learner.name().to_uppercase()
+        learner.name().to_uppercase()
     );
+    let critic = match ActorCriticConfig::of(learner).nets.critic_action {
+        CriticAction::FirstLayer => {
+            "the action joins the critic after its first layer (the DDPG paper's critic, which this paper used)"
+        }
+        CriticAction::Input => {
+            "the action enters the critic at its input, beside the observation (Fujimoto et al.'s TD3 critic)"
+        }
+    };
+    let short = sweep.short_steps;
+    let ft_np = (short as f64 * locomotion::FINE_TUNE_SPLIT).round() as u64;
     let _ = writeln!(
         s,
-        "Made by {command}.\n\nMean return over {} greedy evaluation episodes through the runtime \
-         (evaluation seed {EVAL_SEED}), averaged over {} seeds; `+-` is the 95% interval over \
-         seeds (Student's t). Budgets, equal across variants: **S = {} environment steps, L = {} \
-         steps, FT = {} steps of np then {} of phase** (the paper: 10,000 and 40,000 episodes).\n",
+        "Made by {command}.\n\n**final**: mean return over {} greedy evaluation episodes of the \
+         final policy through the runtime (evaluation seed {EVAL_SEED}), averaged over {} seeds. \
+         **last {LAST_EVALS} evals**: the mean of each run's last {LAST_EVALS} evaluations during \
+         training ({} episodes every {} steps, the same seed), averaged over seeds; much less \
+         noisy than one end-of-training policy. `+-` is the 95% interval over seeds (Student's \
+         t). Budgets, equal across variants: **S = {short} environment steps, L = {} steps; FT = \
+         {ft_np} steps of np then {} of phase** (at L: 70% and 30% of L). The paper trained for \
+         10,000 and 40,000 episodes. Critic: {critic}, unless a column says otherwise.\n",
         sweep.eval_episodes,
         sweep.seeds,
-        sweep.short_steps,
-        Protocol::Long.total_steps(sweep.short_steps),
-        (sweep.short_steps as f64 * locomotion::FINE_TUNE_SPLIT).round(),
-        sweep.short_steps - (sweep.short_steps as f64 * locomotion::FINE_TUNE_SPLIT).round() as u64,
+        sweep.periodic.episodes,
+        sweep.periodic.every,
+        Protocol::Long.total_steps(short),
+        short - ft_np,
     );
-    let header: Vec<String> = COLUMNS.iter().map(|c| c.label(sweep.learner)).collect();
+    let header: Vec<String> = cols.iter().map(|c| c.label(learner)).collect();
     let _ = writeln!(s, "| Environment | {} |", header.join(" | "));
-    let _ = writeln!(s, "|---|{}", "---:|".repeat(COLUMNS.len()));
+    let _ = writeln!(s, "|---|{}", "---:|".repeat(cols.len()));
+    let fmt = |i: Interval| format!("{:.1} +- {:.1}", i.mean, i.ci95);
     for body in BODIES {
-        let cells: Vec<String> = COLUMNS
+        let cells: Vec<Option<Cell>> = cols
             .iter()
-            .map(|&c| match cell(runs, finished, body, c) {
-                Some(c) => format!("{:.1} +- {:.1}", c.ret.mean, c.ret.ci95),
-                None => "-".into(),
-            })
+            .map(|&c| cell(runs, finished, body, c))
             .collect();
-        let _ = writeln!(s, "| {} (ours) | {} |", body.name(), cells.join(" | "));
-        let p: Vec<String> = paper(body).iter().map(|v| format!("{v:.1}")).collect();
-        let _ = writeln!(s, "| {} (paper) | {} |", body.name(), p.join(" | "));
+        let final_row: Vec<String> = cells
+            .iter()
+            .map(|c| c.as_ref().map_or("-".into(), |c| fmt(c.ret)))
+            .collect();
+        let _ = writeln!(s, "| {} final | {} |", body.name(), final_row.join(" | "));
+        let last_row: Vec<String> = cells
+            .iter()
+            .map(|c| c.as_ref().and_then(|c| c.last).map_or("-".into(), fmt))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} last {LAST_EVALS} evals | {} |",
+            body.name(),
+            last_row.join(" | ")
+        );
+        if learner == Learner::Ddpg {
+            let p: Vec<String> = paper(body).iter().map(|v| format!("{v:.1}")).collect();
+            let _ = writeln!(s, "| {} (paper) | {} |", body.name(), p.join(" | "));
+        }
     }
     let _ = writeln!(s, "\n## Every seed\n");
     let _ = writeln!(
         s,
-        "| Environment | Column | per-seed mean return | mean steps per episode |"
+        "| Environment | Column | final mean return per seed | last {LAST_EVALS} evals per seed | mean steps per episode |"
     );
-    let _ = writeln!(s, "|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|");
     for body in BODIES {
-        for c in COLUMNS {
+        for &c in cols {
             let per: Vec<(u64, &Finished)> = runs
                 .iter()
                 .zip(finished)
@@ -428,16 +669,21 @@ pub fn markdown(
                 .iter()
                 .map(|(seed, f)| format!("{seed}: {:.1}", f.eval.mean_return))
                 .collect();
+            let last: Vec<String> = per
+                .iter()
+                .map(|(_, f)| f.last_evals().map_or("-".into(), |v| format!("{v:.1}")))
+                .collect();
             let steps: Vec<String> = per
                 .iter()
                 .map(|(_, f)| format!("{:.0}", f.eval.mean_steps))
                 .collect();
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} |",
                 body.name(),
-                c.label(sweep.learner),
+                c.label(learner),
                 rets.join(", "),
+                last.join(", "),
                 steps.join(", ")
             );
         }
@@ -445,8 +691,9 @@ pub fn markdown(
     s
 }
 
-/// The curves: per body, one PNG of the S-budget columns (np, ip, phase, FT) and one of the L
-/// columns, training return over environment steps.
+/// The curves: per body, one PNG per budget of the evaluation return during training over
+/// environment steps (seed mean and the band between the lowest and highest seed), and one
+/// per budget of the training return (exploration noise on).
 pub fn curves(
     sweep: &Sweep,
     runs: &[Planned],
@@ -454,42 +701,56 @@ pub fn curves(
     results: &Path,
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
+    let learner = sweep.learner;
+    let prefix = match learner {
+        Learner::Ddpg => "table3".to_owned(),
+        l => format!("table3-{}", l.name()),
+    };
     for body in BODIES {
-        for (name, long) in [("short", false), ("long", true)] {
-            let columns: Vec<Column> = COLUMNS
+        for (name, budget) in [("short", Budget::Short), ("long", Budget::Long)] {
+            let cols: Vec<Column> = columns(learner)
                 .iter()
                 .copied()
-                .filter(|c| (c.protocol == Protocol::Long) == long)
+                .filter(|c| c.budget == budget)
                 .collect();
-            let series: Vec<(String, Vec<StepCurve>)> = columns
-                .iter()
-                .map(|&c| {
-                    let seeds = runs
-                        .iter()
-                        .zip(finished)
-                        .filter(|(p, _)| p.body == body && p.column == c)
-                        .filter_map(|(_, f)| f.as_ref().map(|f| f.curve.clone()))
-                        .collect();
-                    (c.label(sweep.learner), seeds)
-                })
-                .filter(|(_, seeds): &(String, Vec<StepCurve>)| !seeds.is_empty())
-                .collect();
-            if series.is_empty() {
-                continue;
+            for (kind, what) in [("eval", "evaluation return"), ("train", "training return")] {
+                let series: Vec<(String, Vec<StepCurve>)> = cols
+                    .iter()
+                    .map(|&c| {
+                        let seeds = runs
+                            .iter()
+                            .zip(finished)
+                            .filter(|(p, _)| p.body == body && p.column == c)
+                            .filter_map(|(_, f)| f.as_ref())
+                            .map(|f| {
+                                if kind == "eval" {
+                                    f.evals.clone()
+                                } else {
+                                    f.curve.clone()
+                                }
+                            })
+                            .filter(|curve| !curve.is_empty())
+                            .collect();
+                        (c.label(learner), seeds)
+                    })
+                    .filter(|(_, seeds): &(String, Vec<StepCurve>)| !seeds.is_empty())
+                    .collect();
+                if series.is_empty() {
+                    continue;
+                }
+                let total = match budget {
+                    Budget::Short => sweep.short_steps,
+                    Budget::Long => Protocol::Long.total_steps(sweep.short_steps),
+                };
+                let path = results.join(format!("{prefix}_{}_{name}_{kind}.png", body.name()));
+                crate::experiments::plot::step_curves(
+                    &path,
+                    &format!("{} {} ({name} budget, {total} steps)", body.name(), what),
+                    total,
+                    &series,
+                )?;
+                written.push(path);
             }
-            let total = if long {
-                Protocol::Long.total_steps(sweep.short_steps)
-            } else {
-                sweep.short_steps
-            };
-            let path = results.join(format!("table3_{}_{name}.png", body.name()));
-            crate::experiments::plot::step_curves(
-                &path,
-                &format!("{} ({name} budget, {total} steps)", body.name()),
-                total,
-                &series,
-            )?;
-            written.push(path);
         }
     }
     Ok(written)

@@ -19,9 +19,7 @@ pub struct Adam<T> {
     /// below `1e-30` are set to zero (so their decay does too). A parameter whose gradient stays
     /// zero (a dead ReLU's) otherwise has its first moment decay by `beta1` every step into
     /// that range: in DDPG's 250,000-parameter networks that made Adam slower than the GEMMs.
-    /// Off unless asked for, so DQN's and DRQN's runs keep their bits (and their checkpoints
-    /// their layout).
-    #[serde(skip)]
+    /// Off unless asked for, so DQN's and DRQN's runs keep their bits.
     pub flush_subnormals: bool,
     m: Vec<T>,
     v: Vec<T>,
