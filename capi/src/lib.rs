@@ -222,7 +222,7 @@ pub unsafe extern "C" fn phaserl_output_dim(p: *const phaserl_policy) -> usize {
 pub unsafe extern "C" fn phaserl_is_discrete(p: *const phaserl_policy) -> c_int {
     // SAFETY: forwarded.
     match unsafe { handle(p) } {
-        Some(h) => c_int::from(matches!(h.policy, Policy::Q(_))),
+        Some(h) => c_int::from(h.policy.head() == phaserl_export::Head::QValues),
         None => 0,
     }
 }

@@ -28,7 +28,8 @@ impl<'a> F32s<'a> {
 
     /// The value at `i`, or `None` past the end.
     pub fn get(&self, i: usize) -> Option<f32> {
-        let b = self.bytes.get(i * 4..i * 4 + 4)?;
+        let start = i.checked_mul(4)?;
+        let b = self.bytes.get(start..start.checked_add(4)?)?;
         Some(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
@@ -50,5 +51,27 @@ impl<'a> F32s<'a> {
         self.bytes
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Out-of-range indices, however large, are `None`, never an overflow.
+    #[test]
+    fn get_never_overflows() {
+        let bytes = 1.5f32.to_le_bytes();
+        let v = F32s::new(&bytes);
+        assert_eq!(v.get(0), Some(1.5));
+        for i in [
+            1,
+            usize::MAX / 4,
+            usize::MAX / 4 + 1,
+            usize::MAX - 3,
+            usize::MAX,
+        ] {
+            assert_eq!(v.get(i), None, "{i}");
+        }
     }
 }

@@ -1,8 +1,10 @@
-//! Per-action time of a Hopper-sized actor (11-400-300-3), plain and phase-functioned (k = 4),
-//! beside the memory-bound floor: one f32 dot-product sweep over the phase actor's four weight
-//! sets that a forward pass reads, with the same kernel. Then the per-step time of recurrent Q
-//! policies: the paper's grid-world DRQN (10 inputs, GRU 8, 8 ReLU, 5 outputs) and a wider one
-//! (GRU 64, 64 ReLU), each plain and phase-functioned.
+//! Per-action time of a Hopper-sized actor (11-400-300-3): plain, phase-functioned (k = 4) and
+//! as a 50-sample nearest phase table, beside the streaming floor: the fastest pure read of
+//! the phase actor's weight bytes (every byte a forward pass reads) that this machine can do,
+//! an XOR of 64-bit words into 32 independent accumulators, compiled for the host's widest
+//! vectors (AVX2 where it has them). Then the per-step time of recurrent Q policies: the
+//! paper's grid-world DRQN (10 inputs, GRU 8, 8 ReLU, 5 outputs) and a wider one (GRU 64,
+//! 64 ReLU), each plain and phase-functioned.
 //!
 //! Run: `cargo bench -p phaserl-runtime --bench act`
 
@@ -10,10 +12,10 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phaserl_export::{
-    Activation, DenseSpec, GruSpec, Head, Header, LayerLayout, LayerSpec, Layout, Provenance,
+    Activation, DenseSpec, GruSpec, Head, Header, Interpolation, LayerSpec, Layout, Provenance,
     Variant, encode_to_vec,
 };
-use phaserl_runtime::{Policy, RecurrentState, Workspace, layers::dot};
+use phaserl_runtime::{Policy, RecurrentState, Workspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
@@ -129,6 +131,10 @@ fn bench(c: &mut Criterion) {
     let plain = actor(Variant::NoPhase);
     let phase = actor(Variant::Functioned { control_points: 4 });
     let mut ws = Box::new(Workspace::<512>::new());
+    let table = actor(Variant::Table {
+        samples: 50,
+        interpolation: Interpolation::Nearest,
+    });
     let mut group = c.benchmark_group("hopper_actor_11_400_300_3");
 
     let p = Policy::load(&plain, &*ws).unwrap();
@@ -150,31 +156,57 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    // The floor: every weight row the phase actor reads (all four sets of every layer), dotted
-    // with an input of the right width by the same kernel, and nothing else.
-    let file = q.network().file();
-    let rows: Vec<(&[u8], usize)> = file
-        .header()
-        .layers
-        .iter()
-        .zip(&file.layout().layers)
-        .flat_map(|(spec, l)| {
-            let LayerLayout::Dense(l) = l else {
-                unreachable!("the bench actor is dense")
-            };
-            let w = file.array(&l.weights).as_bytes();
-            w.chunks_exact(spec.inputs() * 4)
-                .map(move |r| (r, spec.inputs()))
-        })
-        .collect();
-    let x = vec![0.5f32; 400];
-    group.bench_function("floor_dot_sweep_phase_bytes", |b| {
+    let r = Policy::load(&table, &*ws).unwrap();
+    group.bench_function("table50_nearest", |b| {
         b.iter(|| {
-            rows.iter()
-                .fold(0.0f32, |s, &(r, n)| s + dot(black_box(r), &x[..n]))
+            t += 0.01;
+            r.act(&mut *ws, black_box(&obs), black_box(t))
+                .unwrap()
+                .outputs[0]
         })
     });
+
+    // The floor: the phase actor's weight bytes, read as fast as this machine reads memory.
+    let words: Vec<u64> = q
+        .network()
+        .file()
+        .payload()
+        .as_bytes()
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    group.bench_function("floor_stream_phase_bytes", |b| {
+        b.iter(|| stream(black_box(&words)))
+    });
     group.finish();
+}
+
+/// XOR of every word into 32 accumulators: a pure read with no dependency between loads.
+#[inline(always)]
+fn xor_words(words: &[u64]) -> u64 {
+    let mut acc = [0u64; 32];
+    for c in words.chunks_exact(32) {
+        for j in 0..32 {
+            acc[j] ^= c[j];
+        }
+    }
+    acc.iter().fold(0, |s, v| s ^ v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn xor_words_avx2(words: &[u64]) -> u64 {
+    xor_words(words)
+}
+
+/// [`xor_words`] compiled for AVX2 when the host has it.
+fn stream(words: &[u64]) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the host has AVX2 (checked just above).
+        return unsafe { xor_words_avx2(words) };
+    }
+    xor_words(words)
 }
 
 criterion_group!(benches, bench, bench_recurrent);

@@ -13,7 +13,7 @@
 
 use phaserl_export::EstimatorSpec;
 
-use crate::mlp::Observation;
+use crate::network::Observation;
 use crate::phase::CYCLE;
 use crate::{Error, Result};
 

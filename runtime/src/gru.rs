@@ -41,20 +41,21 @@ impl<const H: usize> Default for RecurrentState<H> {
 
 /// A GRU layer's three gates as stored in a policy file.
 #[derive(Debug, Clone, Copy)]
-pub struct GruWeights<'a> {
+pub(crate) struct GruWeights<'a> {
     /// Update gate (sigmoid).
-    pub z: DenseWeights<'a>,
+    pub(crate) z: DenseWeights<'a>,
     /// Reset gate (sigmoid).
-    pub r: DenseWeights<'a>,
+    pub(crate) r: DenseWeights<'a>,
     /// Candidate (tanh).
-    pub h: DenseWeights<'a>,
+    pub(crate) h: DenseWeights<'a>,
     /// Input width.
-    pub inputs: usize,
+    pub(crate) inputs: usize,
     /// Hidden width.
-    pub hidden: usize,
+    pub(crate) hidden: usize,
 }
 
-fn gate(w: &DenseWeights<'_>, cps: Option<&ControlPoints>, x: &[f32], y: &mut [f32]) {
+/// One gate; whether its pre-activations were finite.
+fn gate(w: &DenseWeights<'_>, cps: Option<&ControlPoints>, x: &[f32], y: &mut [f32]) -> bool {
     match cps {
         Some(c) => w.forward_phase(c, x, y),
         None => w.forward(x, y),
@@ -66,31 +67,35 @@ impl GruWeights<'_> {
     pub const GATES: [Activation; 3] = [Activation::Sigmoid, Activation::Sigmoid, Activation::Tanh];
 
     /// One step: reads `x`, updates `state[..hidden]`, and leaves the new hidden state in
-    /// `out[..hidden]`. `out` must hold `3 hidden + inputs` values and `spare` `hidden`.
-    pub fn step(
+    /// `out[..hidden]`; returns whether every gate's pre-activations were finite (the state is
+    /// not to be trusted otherwise). `out` must hold `3 hidden + inputs` values and `spare`
+    /// `hidden`, as the network's workspace check guarantees.
+    #[must_use]
+    pub(crate) fn step(
         &self,
         cps: Option<&ControlPoints>,
         x: &[f32],
         state: &mut [f32],
         out: &mut [f32],
         spare: &mut [f32],
-    ) {
+    ) -> bool {
         let (hw, iw) = (self.hidden, self.inputs);
         let (joined, rest) = out.split_at_mut(hw + iw);
         joined[..hw].copy_from_slice(&state[..hw]);
         joined[hw..].copy_from_slice(&x[..iw]);
         let (z, rest) = rest.split_at_mut(hw);
         let r = &mut rest[..hw];
-        gate(&self.z, cps, joined, z);
-        gate(&self.r, cps, joined, r);
+        let mut finite = gate(&self.z, cps, joined, z);
+        finite &= gate(&self.r, cps, joined, r);
         for (v, &g) in joined[..hw].iter_mut().zip(r.iter()) {
             *v *= g;
         }
         let cand = &mut spare[..hw];
-        gate(&self.h, cps, joined, cand);
+        finite &= gate(&self.h, cps, joined, cand);
         for ((h, &z), &c) in state[..hw].iter_mut().zip(z.iter()).zip(cand.iter()) {
             *h = (1.0 - z) * *h + z * c;
         }
         out[..hw].copy_from_slice(&state[..hw]);
+        finite
     }
 }

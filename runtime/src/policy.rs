@@ -4,7 +4,7 @@ use phaserl_export::{Head, PolicyFile};
 
 use crate::estimator::PhaseEstimator;
 use crate::gru::RecurrentState;
-use crate::mlp::{Buffers, Mlp, Observation};
+use crate::network::{Buffers, Network, Observation};
 use crate::{Error, Result};
 
 /// An action chosen by a policy.
@@ -23,12 +23,6 @@ pub struct Decision<'w> {
     pub outputs: &'w [f32],
     /// The chosen action.
     pub action: Action<'w>,
-}
-
-/// A discrete policy: greedy with respect to the network's Q-values.
-#[derive(Debug, Clone)]
-pub struct QPolicy<'a> {
-    mlp: Mlp<'a>,
 }
 
 /// An actor output `y` in `[-1, 1]` as an action in `[low, high]`: `mid + half * y`, clamped.
@@ -57,76 +51,14 @@ pub fn argmax(values: &[f32]) -> usize {
     best
 }
 
-impl<'a> QPolicy<'a> {
-    /// The network.
-    pub fn network(&self) -> &Mlp<'a> {
-        &self.mlp
-    }
-
-    fn decide<'w, W: Buffers + ?Sized>(
-        &self,
-        workspace: &'w mut W,
-        state: &mut [f32],
-        obs: Observation<'_>,
-        phase: f32,
-    ) -> Result<Decision<'w>> {
-        let (q, _) = self.mlp.forward_with_spare(workspace, state, obs, phase)?;
-        Ok(Decision {
-            outputs: q,
-            action: Action::Discrete(argmax(q)),
-        })
-    }
-}
-
-/// A continuous policy: the network's outputs mapped onto the action bounds,
-/// `a = mid + half * y` with `mid = (high + low) / 2`, `half = (high - low) / 2`, then clamped
-/// into the bounds.
+/// A policy: a file's network and its head. A Q policy (`Head::QValues`) acts greedily on
+/// its Q-values; an actor (`Head::Actor`) maps its outputs `y` in `[-1, 1]` onto the file's
+/// action bounds, `a = mid + half * y` with `mid = (high + low) / 2`, `half = (high - low) / 2`,
+/// clamped into the bounds.
 #[derive(Debug, Clone)]
-pub struct Actor<'a> {
-    mlp: Mlp<'a>,
-}
-
-impl<'a> Actor<'a> {
-    /// The network.
-    pub fn network(&self) -> &Mlp<'a> {
-        &self.mlp
-    }
-
-    fn decide<'w, W: Buffers + ?Sized>(
-        &self,
-        workspace: &'w mut W,
-        state: &mut [f32],
-        obs: Observation<'_>,
-        phase: f32,
-    ) -> Result<Decision<'w>> {
-        let (y, spare) = self.mlp.forward_with_spare(workspace, state, obs, phase)?;
-        let file = self.mlp.file();
-        let layout = file.layout();
-        let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high) else {
-            return Err(Error::WrongHead {
-                found: "q-values",
-                wanted: "actor",
-            });
-        };
-        let (low, high) = (file.array(low), file.array(high));
-        let action = &mut spare[..y.len()];
-        for ((a, &y), (l, h)) in action.iter_mut().zip(y).zip(low.iter().zip(high.iter())) {
-            *a = to_bounds(y, l, h);
-        }
-        Ok(Decision {
-            outputs: y,
-            action: Action::Continuous(action),
-        })
-    }
-}
-
-/// Any policy a file can hold.
-#[derive(Debug, Clone)]
-pub enum Policy<'a> {
-    /// A discrete Q policy.
-    Q(QPolicy<'a>),
-    /// A continuous actor.
-    Actor(Actor<'a>),
+pub struct Policy<'a> {
+    network: Network<'a>,
+    head: Head,
 }
 
 impl<'a> Policy<'a> {
@@ -134,10 +66,9 @@ impl<'a> Policy<'a> {
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
         let file = PolicyFile::parse(bytes)?;
         let head = file.header().head;
-        let mlp = Mlp::new(file)?;
-        Ok(match head {
-            Head::QValues => Policy::Q(QPolicy { mlp }),
-            Head::Actor => Policy::Actor(Actor { mlp }),
+        Ok(Policy {
+            network: Network::new(file)?,
+            head,
         })
     }
 
@@ -149,11 +80,13 @@ impl<'a> Policy<'a> {
     }
 
     /// The network.
-    pub fn network(&self) -> &Mlp<'a> {
-        match self {
-            Policy::Q(q) => q.network(),
-            Policy::Actor(a) => a.network(),
-        }
+    pub fn network(&self) -> &Network<'a> {
+        &self.network
+    }
+
+    /// What its outputs are: Q-values or an actor's.
+    pub fn head(&self) -> Head {
+        self.head
     }
 
     fn decide<'w, W: Buffers + ?Sized>(
@@ -163,9 +96,33 @@ impl<'a> Policy<'a> {
         obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
-        match self {
-            Policy::Q(q) => q.decide(workspace, state, obs, phase),
-            Policy::Actor(a) => a.decide(workspace, state, obs, phase),
+        let (y, spare) = self
+            .network
+            .forward_with_spare(workspace, state, obs, phase)?;
+        match self.head {
+            Head::QValues => Ok(Decision {
+                outputs: y,
+                action: Action::Discrete(argmax(y)),
+            }),
+            Head::Actor => {
+                let file = self.network.file();
+                let layout = file.layout();
+                let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high) else {
+                    return Err(Error::WrongHead {
+                        found: "q-values",
+                        wanted: "actor",
+                    });
+                };
+                let (low, high) = (file.array(low), file.array(high));
+                let action = &mut spare[..y.len()];
+                for ((a, &y), (l, h)) in action.iter_mut().zip(y).zip(low.iter().zip(high.iter())) {
+                    *a = to_bounds(y, l, h);
+                }
+                Ok(Decision {
+                    outputs: y,
+                    action: Action::Continuous(action),
+                })
+            }
         }
     }
 

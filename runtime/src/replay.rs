@@ -5,7 +5,7 @@
 
 use phaserl_export::{Log, LoggedAction};
 
-use crate::mlp::{Buffers, Observation};
+use crate::network::{Buffers, Observation};
 use crate::policy::{Action, Policy};
 use crate::{Error, Result};
 

@@ -4,7 +4,7 @@
 
 use phaserl_export::{Head, Provenance, Variant};
 use phaserl_runtime::Action;
-use phaserl_runtime::policy::to_bounds;
+use phaserl_runtime::math::to_bounds;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};

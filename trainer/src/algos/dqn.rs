@@ -4,7 +4,7 @@
 
 use phaserl_export::{Activation, Variant};
 use phaserl_runtime::Action;
-use phaserl_runtime::policy::argmax;
+use phaserl_runtime::math::argmax;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::de::DeserializeOwned;

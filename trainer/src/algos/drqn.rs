@@ -15,7 +15,7 @@
 //!   Steps past an episode's end are padding and masked out.
 
 use phaserl_export::{Activation, Variant};
-use phaserl_runtime::policy::argmax;
+use phaserl_runtime::math::argmax;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 

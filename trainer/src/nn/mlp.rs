@@ -2,8 +2,8 @@
 
 use faer::Par;
 use phaserl_export::{Activation, Variant};
-use phaserl_runtime::mlp::normalise;
-use phaserl_runtime::phase::phase_inputs;
+use phaserl_runtime::math::normalise;
+use phaserl_runtime::math::phase_inputs;
 use rand::Rng;
 
 use super::{DenseShape, PhaseMix, Scalar};

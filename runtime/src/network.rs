@@ -1,5 +1,5 @@
-//! The phase-functioned multi-layer perceptron (and its plain special case), evaluated over a
-//! policy file's bytes into a caller-owned [`Workspace`].
+//! The network a policy file describes: dense layers and GRU layers, phase-functioned or plain,
+//! evaluated over the file's bytes into a caller-owned [`Workspace`].
 
 use phaserl_export::{Activation, F32s, GateLayout, LayerLayout, LayerSpec, PolicyFile};
 
@@ -10,7 +10,7 @@ use crate::{Error, Result};
 
 /// The runtime's only RAM: two activation buffers of `N` values each, used in turn by the layers.
 ///
-/// `N` must be at least the policy's widest layer (see [`Mlp::required_capacity`]); a policy
+/// `N` must be at least the policy's widest layer (see [`Network::required_capacity`]); a policy
 /// that needs more is refused with [`Error::Capacity`], never overrun. A workspace is plain data:
 /// put it in a `static`, on the stack, or anywhere else.
 #[derive(Debug, Clone)]
@@ -112,18 +112,19 @@ impl Observation<'_> {
     }
 }
 
-/// A feed-forward network over the weights of a parsed policy file.
+/// A policy file's network (dense layers, and GRU layers for recurrent policies) over the
+/// file's weights, read in place.
 #[derive(Debug, Clone)]
-pub struct Mlp<'a> {
+pub struct Network<'a> {
     file: PolicyFile<'a>,
     phase: Option<PhaseMixer>,
 }
 
-impl<'a> Mlp<'a> {
+impl<'a> Network<'a> {
     /// The network a checked policy file describes.
     pub fn new(file: PolicyFile<'a>) -> Result<Self> {
         let phase = PhaseMixer::of(file.header().variant)?;
-        Ok(Mlp { file, phase })
+        Ok(Network { file, phase })
     }
 
     /// The policy file behind the network.
@@ -283,16 +284,21 @@ impl<'a> Mlp<'a> {
             match layer {
                 Layer::Dense(l) => {
                     let (x, y) = (&src[..width], &mut dst[..l.outputs]);
-                    match &cps {
+                    let finite = match &cps {
                         Some(cps) => l.forward_phase(cps, x, y),
                         None => l.forward(x, y),
+                    };
+                    if !finite {
+                        return Err(Error::NonFiniteOutput);
                     }
                     width = l.outputs;
                 }
                 Layer::Gru(g) => {
                     let (x, spare) = src.split_at_mut(width);
                     let h = &mut state[state_at..state_at + g.hidden];
-                    g.step(cps.as_ref(), x, h, &mut dst[..], spare);
+                    if !g.step(cps.as_ref(), x, h, &mut dst[..], spare) {
+                        return Err(Error::NonFiniteOutput);
+                    }
                     state_at += g.hidden;
                     width = g.hidden;
                 }
@@ -300,11 +306,8 @@ impl<'a> Mlp<'a> {
             core::mem::swap(&mut src, &mut dst);
             i += 1;
         }
-        let out = &src[..width];
-        if out.iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteOutput);
-        }
-        Ok((out, dst))
+        // Every pre-activation was finite, and so is every output.
+        Ok((&src[..width], dst))
     }
 }
 
