@@ -1865,6 +1865,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     let results = results_dir(&a, &dir)?;
     let command = made_by(&a, &dir, start);
     let mut md = table3::markdown(&sweep, &runs, &finished, &command);
+    md.push_str(&table3::statistics_markdown(&sweep, &runs, &finished));
     let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
     md.push_str("
 ## Learning curves

@@ -4,6 +4,7 @@ pub mod eval;
 pub mod locomotion;
 pub mod plot;
 pub mod run;
+pub mod stats;
 pub mod table3;
 pub mod tables;
 

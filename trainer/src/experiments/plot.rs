@@ -150,6 +150,101 @@ pub fn step_curves(
     draw(path, title, ("environment step", &y), &data)
 }
 
+/// Draws evaluation curves into a PNG at `path`: per label and per seed, `(env_step, mean
+/// return)` of each evaluation during training; at every step that all of a label's seeds
+/// reached, the seed mean and the band between the lowest and the highest seed.
+pub fn evaluation_curves(
+    path: &Path,
+    title: &str,
+    curves: &[(String, Vec<StepCurve>)],
+) -> Result<()> {
+    let data: Vec<(&str, Series)> = curves
+        .iter()
+        .map(|(label, seeds)| {
+            let len = seeds.iter().map(Vec::len).min().unwrap_or(0);
+            let mut series = Series::default();
+            for i in 0..len {
+                let values: Vec<f64> = seeds.iter().map(|s| s[i].1).collect();
+                series.x.push(seeds[0][i].0 as f64);
+                series
+                    .mean
+                    .push(values.iter().sum::<f64>() / values.len() as f64);
+                series.band.push(
+                    values
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                            (lo.min(v), hi.max(v))
+                        }),
+                );
+            }
+            (label.as_str(), series)
+        })
+        .collect();
+    draw(
+        path,
+        title,
+        (
+            "environment step",
+            "evaluation return (greedy, through the runtime)",
+        ),
+        &data,
+    )
+}
+
+/// Thresholds a performance profile is drawn at.
+pub const PROFILE_POINTS: usize = 101;
+/// Bootstrap resamples of a profile's band (rliable's default for profiles).
+pub const PROFILE_RESAMPLES: usize = 2_000;
+
+/// Draws performance profiles into a PNG at `path`: per label, the share of its runs whose
+/// score is above each threshold (rliable's score distribution), over thresholds from the
+/// lowest to the highest score of all runs, the band its 95% bootstrap interval (seeded).
+pub fn performance_profiles(
+    path: &Path,
+    title: &str,
+    score: &str,
+    runs: &[(String, Vec<f64>)],
+) -> Result<()> {
+    use crate::experiments::stats;
+    let all = runs.iter().flat_map(|(_, r)| r.iter().copied());
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 1.0, lo + 1.0)
+    };
+    let thresholds: Vec<f64> = (0..PROFILE_POINTS)
+        .map(|i| lo + (hi - lo) * i as f64 / (PROFILE_POINTS - 1) as f64)
+        .collect();
+    let data: Vec<(&str, Series)> = runs
+        .iter()
+        .filter(|(_, r)| !r.is_empty())
+        .map(|(label, r)| {
+            let band = thresholds
+                .iter()
+                .map(|&t| {
+                    let e = stats::stratified(
+                        &[r],
+                        |v| stats::fraction_failed(v, |x| x > t),
+                        PROFILE_RESAMPLES,
+                        stats::BOOTSTRAP_SEED,
+                    );
+                    (e.low, e.high)
+                })
+                .collect();
+            let series = Series {
+                x: thresholds.clone(),
+                mean: stats::profile(r, &thresholds),
+                band,
+            };
+            (label.as_str(), series)
+        })
+        .collect();
+    draw_from(path, title, (score, "fraction of runs above"), lo, &data)
+}
+
 /// One drawn curve: x positions, the seed-mean and its band.
 #[derive(Debug, Default)]
 struct Series {
@@ -159,6 +254,17 @@ struct Series {
 }
 
 fn draw(path: &Path, title: &str, axes: (&str, &str), data: &[(&str, Series)]) -> Result<()> {
+    draw_from(path, title, axes, 0.0, data)
+}
+
+/// [`draw`] with the x axis starting at `x_min`.
+fn draw_from(
+    path: &Path,
+    title: &str,
+    axes: (&str, &str),
+    x_min: f64,
+    data: &[(&str, Series)],
+) -> Result<()> {
     register_font()?;
     let x_max = data
         .iter()
@@ -188,7 +294,7 @@ fn draw(path: &Path, title: &str, axes: (&str, &str), data: &[(&str, Series)]) -
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max, lo..hi)?;
+            .build_cartesian_2d(x_min..x_max, lo..hi)?;
         chart
             .configure_mesh()
             .x_desc(axes.0)
@@ -199,6 +305,10 @@ fn draw(path: &Path, title: &str, axes: (&str, &str), data: &[(&str, Series)]) -
             RGBColor(44, 160, 44),
             RGBColor(148, 103, 189),
             RGBColor(214, 39, 40),
+            RGBColor(255, 127, 14),
+            RGBColor(140, 86, 75),
+            RGBColor(227, 119, 194),
+            RGBColor(127, 127, 127),
         ];
         for (i, (label, series)) in data.iter().enumerate() {
             let color = palette[i % palette.len()];

@@ -23,6 +23,7 @@ use crate::experiments::eval::{Interval, evaluate};
 use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
 use crate::experiments::plot::StepCurve;
 use crate::experiments::run::{self, Checkpointing, EnvSpec, RunOutput};
+use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
 use crate::experiments::tables::{EvalRecord, read_eval};
 use crate::policy_file;
 use crate::{Error, Result};
@@ -691,6 +692,164 @@ pub fn markdown(
     s
 }
 
+/// The pairs whose probability of improvement the table reports: each phase column against
+/// the `np` and `ip` columns of the same budget (fine-tuning against those of its own budget).
+pub fn comparisons(learner: Learner) -> Vec<(Column, Column)> {
+    let cols = columns(learner);
+    let mut pairs = Vec::new();
+    for &x in cols
+        .iter()
+        .filter(|c| matches!(c.variant, Variant::Functioned { .. }))
+    {
+        for &y in cols.iter().filter(|c| {
+            !matches!(c.variant, Variant::Functioned { .. })
+                && c.budget == x.budget
+                && c.critic_action.is_none()
+        }) {
+            pairs.push((x, y));
+        }
+    }
+    pairs
+}
+
+/// A cell's runs, by seed: `(final return, mean of the last evaluations)`.
+fn cell_runs(
+    runs: &[Planned],
+    finished: &[Option<Finished>],
+    body: Body,
+    column: Column,
+) -> (Vec<f64>, Vec<f64>) {
+    let done: Vec<&Finished> = runs
+        .iter()
+        .zip(finished)
+        .filter(|(p, _)| p.body == body && p.column == column)
+        .filter_map(|(_, f)| f.as_ref())
+        .collect();
+    (
+        done.iter().map(|f| f.eval.mean_return).collect(),
+        done.iter().filter_map(|f| f.last_evals()).collect(),
+    )
+}
+
+fn estimate(e: Estimate) -> String {
+    format!("{:.1} [{:.1}, {:.1}]", e.point, e.low, e.high)
+}
+
+fn probability(e: Estimate) -> String {
+    format!("{:.2} [{:.2}, {:.2}]", e.point, e.low, e.high)
+}
+
+/// The statistics section: every cell's IQM with its bootstrap interval, and the probability of
+/// improvement of each phase column over each baseline, per body and over both bodies.
+pub fn statistics_markdown(
+    sweep: &Sweep,
+    runs: &[Planned],
+    finished: &[Option<Finished>],
+) -> String {
+    let learner = sweep.learner;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "\n## IQM and probability of improvement\n\nAgarwal et al. (2021), computed as rliable \
+         does (`experiments/stats.rs`, checked against rliable in `trainer/tests/stats.rs`): the \
+         interquartile mean over seeds (with 3 seeds, their mean) with its 95% percentile \
+         bootstrap interval, and `P(X > Y)`, the chance that a run of X beats a run of Y (ties \
+         half), averaged over the bodies for the last rows, with its 95% interval from resampling \
+         the runs of X and of Y independently ({RESAMPLES} resamples, seed {BOOTSTRAP_SEED}). \
+         **X beats Y** where the interval lies above 0.5. With {} seeds a cell has only {} \
+         distinct resamples' worth of information, so these intervals are coarse.\n",
+        sweep.seeds,
+        sweep.seeds.pow(sweep.seeds as u32),
+    );
+    let _ = writeln!(
+        s,
+        "| Environment | Column | IQM final [95% CI] | IQM last {LAST_EVALS} evals [95% CI] |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|");
+    for body in BODIES {
+        for &c in columns(learner) {
+            let (fin, last) = cell_runs(runs, finished, body, c);
+            if fin.is_empty() {
+                continue;
+            }
+            let iqm = |v: &[f64]| {
+                if v.is_empty() {
+                    "-".to_owned()
+                } else {
+                    estimate(stats::stratified(
+                        &[v],
+                        stats::iqm,
+                        RESAMPLES,
+                        BOOTSTRAP_SEED,
+                    ))
+                }
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} |",
+                body.name(),
+                c.label(learner),
+                iqm(&fin),
+                iqm(&last)
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n| Environment | X vs Y | P(X > Y) final [95% CI] | X beats Y (final) | P(X > Y) last {LAST_EVALS} evals [95% CI] | X beats Y (last evals) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (x, y) in comparisons(learner) {
+        let mut per_body: Vec<[(Vec<f64>, Vec<f64>); 2]> = Vec::new();
+        for body in BODIES {
+            let (a, b) = (
+                cell_runs(runs, finished, body, x),
+                cell_runs(runs, finished, body, y),
+            );
+            per_body.push([a, b]);
+        }
+        let rows = BODIES
+            .iter()
+            .map(|b| b.name().to_owned())
+            .zip(per_body.iter().map(|p| vec![p]))
+            .chain(std::iter::once((
+                "both".to_owned(),
+                per_body.iter().collect(),
+            )));
+        for (name, bodies) in rows {
+            let pick = |last: bool| -> Option<Estimate> {
+                let xs: Vec<&[f64]> = bodies
+                    .iter()
+                    .map(|[a, _]| if last { &a.1[..] } else { &a.0[..] })
+                    .collect();
+                let ys: Vec<&[f64]> = bodies
+                    .iter()
+                    .map(|[_, b]| if last { &b.1[..] } else { &b.0[..] })
+                    .collect();
+                (xs.iter().chain(&ys).all(|v| !v.is_empty()))
+                    .then(|| stats::probability_of_improvement(&xs, &ys, RESAMPLES, BOOTSTRAP_SEED))
+            };
+            let (f, l) = (pick(false), pick(true));
+            if f.is_none() {
+                continue;
+            }
+            let show = |e: Option<Estimate>| {
+                e.map_or(("-".into(), "-"), |e| {
+                    (probability(e), if e.low > 0.5 { "**yes**" } else { "no" })
+                })
+            };
+            let ((fp, fb), (lp, lb)) = (show(f), show(l));
+            let _ = writeln!(
+                s,
+                "| {name} | {} vs {} | {fp} | {fb} | {lp} | {lb} |",
+                x.label(learner),
+                y.label(learner)
+            );
+        }
+    }
+    s
+}
+
 /// The curves: per body, one PNG per budget of the evaluation return during training over
 /// environment steps (seed mean and the band between the lowest and highest seed), and one
 /// per budget of the training return (exploration noise on).
@@ -743,14 +902,30 @@ pub fn curves(
                     Budget::Long => Protocol::Long.total_steps(sweep.short_steps),
                 };
                 let path = results.join(format!("{prefix}_{}_{name}_{kind}.png", body.name()));
-                crate::experiments::plot::step_curves(
-                    &path,
-                    &format!("{} {} ({name} budget, {total} steps)", body.name(), what),
-                    total,
-                    &series,
-                )?;
+                let title = format!("{} {} ({name} budget, {total} steps)", body.name(), what);
+                if kind == "eval" {
+                    crate::experiments::plot::evaluation_curves(&path, &title, &series)?;
+                } else {
+                    crate::experiments::plot::step_curves(&path, &title, total, &series)?;
+                }
                 written.push(path);
             }
+        }
+        // The performance profile of every column's final returns on this body.
+        let profile: Vec<(String, Vec<f64>)> = columns(learner)
+            .iter()
+            .map(|&c| (c.label(learner), cell_runs(runs, finished, body, c).0))
+            .filter(|(_, r)| !r.is_empty())
+            .collect();
+        if !profile.is_empty() {
+            let path = results.join(format!("{prefix}_{}_profile.png", body.name()));
+            crate::experiments::plot::performance_profiles(
+                &path,
+                &format!("{}: performance profile of the final policies", body.name()),
+                "mean return over the evaluation episodes",
+                &profile,
+            )?;
+            written.push(path);
         }
     }
     Ok(written)
