@@ -1720,6 +1720,36 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
             curves_md.push_str(&format!("![{title}]({png})\n"));
         }
     }
+    curves_md.push_str("\n## Performance profiles\n\nPer family, the share of all runs (every row's, pooled) whose final return is above each threshold, per variant, with its 95% bootstrap band (Agarwal et al. 2021's score distributions).\n\n");
+    for &family in &families {
+        let per_variant: Vec<(String, Vec<f64>)> = tables::VARIANTS
+            .iter()
+            .map(|&v| {
+                let runs = finished
+                    .iter()
+                    .filter(|f| {
+                        f.planned.spec.variant == v && tables::Family::of(&f.planned.spec) == family
+                    })
+                    .map(|f| f.eval.mean_return)
+                    .collect();
+                (v.name().to_owned(), runs)
+            })
+            .collect();
+        let (png, what) = match family {
+            tables::Family::FeedForward => (format!("{}_profile.png", table.name()), "DQN"),
+            tables::Family::Recurrent => (format!("{}_profile_drqn.png", table.name()), "DRQN"),
+        };
+        plot::performance_profiles(
+            &results.join(&png),
+            &format!(
+                "{} ({what}): performance profile of the final policies",
+                table.name()
+            ),
+            "mean return over the evaluation episodes",
+            &per_variant,
+        )?;
+        curves_md.push_str(&format!("![{png}]({png})\n"));
+    }
     header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
     let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
     let path = results.join(format!("{}.md", table.name()));

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::eval::{EvalStats, Interval, evaluate};
 use super::run::{self, EnvSpec, GRID_FRAME, RunSpec};
+use super::stats;
 use crate::algos::dqn::DqnConfig;
 use crate::algos::drqn::SequenceConfig;
 use crate::envs::{EVAL_START, FreewaySetting};
@@ -511,17 +512,154 @@ fn fmt_paper(p: Option<(f64, f64)>) -> String {
 
 /// Whether `phase`'s return interval lies wholly above both `np`'s and `ip`'s in `family`.
 pub fn phase_wins(finished: &[Finished], row: usize, family: Family) -> Option<bool> {
-    let phase = cell(
-        finished,
-        row,
-        family,
-        Variant::Functioned { control_points: 4 },
-    )?;
-    let low = phase.ret.mean - phase.ret.ci95;
-    [Variant::NoPhase, Variant::InputPhase]
-        .into_iter()
-        .map(|v| cell(finished, row, family, v).map(|c| low > c.ret.mean + c.ret.ci95))
-        .try_fold(true, |acc, w| w.map(|w| acc && w))
+    let [np, ip] = improvements(finished, &[row], family);
+    Some(np?.low > 0.5 && ip?.low > 0.5)
+}
+
+/// The final returns of a cell's runs, in seed order.
+fn returns(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Vec<f64> {
+    finished
+        .iter()
+        .filter(|f| {
+            f.planned.row == row
+                && f.planned.spec.variant == variant
+                && Family::of(&f.planned.spec) == family
+        })
+        .map(|f| f.eval.mean_return)
+        .collect()
+}
+
+const PHASE: Variant = Variant::Functioned { control_points: 4 };
+
+/// `P(phase > np)` and `P(phase > ip)` over `rows` (averaged over them), with their intervals.
+fn improvements(
+    finished: &[Finished],
+    rows: &[usize],
+    family: Family,
+) -> [Option<stats::Estimate>; 2] {
+    [Variant::NoPhase, Variant::InputPhase].map(|other| {
+        let x: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|&r| returns(finished, r, family, PHASE))
+            .collect();
+        let y: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|&r| returns(finished, r, family, other))
+            .collect();
+        if x.iter().chain(&y).any(Vec::is_empty) {
+            return None;
+        }
+        let (x, y): (Vec<&[f64]>, Vec<&[f64]>) = (
+            x.iter().map(Vec::as_slice).collect(),
+            y.iter().map(Vec::as_slice).collect(),
+        );
+        Some(stats::probability_of_improvement(
+            &x,
+            &y,
+            stats::RESAMPLES,
+            stats::BOOTSTRAP_SEED,
+        ))
+    })
+}
+
+/// Whether each run failed (1) or not (0): a run fails if it never reaches a goal, every
+/// evaluation episode running into the grid worlds' step cap.
+fn failed(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Vec<f64> {
+    finished
+        .iter()
+        .filter(|f| {
+            f.planned.row == row
+                && f.planned.spec.variant == variant
+                && Family::of(&f.planned.spec) == family
+        })
+        .map(|f| {
+            let cap = crate::envs::GridConfig::default().max_steps;
+            if f.eval.mean_steps >= f64::from(cap) {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// Per family, the statistics section: each cell's IQM of the final returns with its bootstrap
+/// interval and its share of failed runs, and per row (and over all rows) the probability of
+/// improvement of `phase` over `np` and `ip`.
+fn statistics_markdown(
+    table: Table,
+    finished: &[Finished],
+    family: Family,
+    row_name: &str,
+) -> String {
+    let mut s = String::new();
+    let rows: Vec<usize> = (0..table.rows().len()).collect();
+    let _ = writeln!(
+        s,
+        "| {row_name} | {} | P(phase > np) | P(phase > ip) | phase beats np and ip |",
+        family
+            .columns()
+            .iter()
+            .map(|c| format!("{c}: IQM [95% CI], failed"))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let p = |e: Option<stats::Estimate>| {
+        e.map_or("–".into(), |e| {
+            format!("{:.2} [{:.2}, {:.2}]", e.point, e.low, e.high)
+        })
+    };
+    let verdict = |[a, b]: [Option<stats::Estimate>; 2]| match (a, b) {
+        (Some(a), Some(b)) => {
+            if a.low > 0.5 && b.low > 0.5 {
+                "**yes**"
+            } else {
+                "no"
+            }
+        }
+        _ => "–",
+    };
+    for (row, env) in table.rows().iter().enumerate() {
+        let cells: Vec<String> = VARIANTS
+            .iter()
+            .map(|&v| {
+                let r = returns(finished, row, family, v);
+                if r.is_empty() {
+                    return "–".into();
+                }
+                let e =
+                    stats::stratified(&[&r], stats::iqm, stats::RESAMPLES, stats::BOOTSTRAP_SEED);
+                let fail = stats::mean(&failed(finished, row, family, v));
+                format!(
+                    "{:.1} [{:.1}, {:.1}], {:.0}%",
+                    e.point,
+                    e.low,
+                    e.high,
+                    100.0 * fail
+                )
+            })
+            .collect();
+        let imp = improvements(finished, &[row], family);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            row_label(env),
+            cells.join(" | "),
+            p(imp[0]),
+            p(imp[1]),
+            verdict(imp)
+        );
+    }
+    let all = improvements(finished, &rows, family);
+    let _ = writeln!(
+        s,
+        "| all rows | | | | | {} | {} | {} |\n",
+        p(all[0]),
+        p(all[1]),
+        verdict(all)
+    );
+    s
 }
 
 /// The random policy's row entry, evaluated here with the same protocol.
@@ -572,6 +710,7 @@ pub fn markdown(
             Family::Recurrent => "Recurrent networks",
         };
         let _ = writeln!(s, "## {heading}\n");
+        let _ = writeln!(s, "### Means\n");
         let _ = writeln!(
             s,
             "| {row_name} | {} | Random | phase beats np and ip |",
@@ -599,7 +738,21 @@ pub fn markdown(
                 r.ret.ci95
             );
         }
-        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "\n### IQM and probability of improvement\n\nAgarwal et al. (2021), computed as \
+             rliable does (`experiments/stats.rs`, checked against rliable in \
+             `trainer/tests/stats.rs`): each cell's interquartile mean of the runs' returns with \
+             its 95% percentile bootstrap interval, and the share of runs that never reach a goal \
+             (every evaluation episode at the step cap); `P(phase > X)`, the chance that a phase \
+             run beats an X run (ties half), with its 95% interval from resampling both sides' \
+             runs independently ({} resamples, seed {}); the last row averages it over the rows. \
+             **phase beats np and ip** when both intervals lie above 0.5 (the column in the \
+             means table above is decided the same way).\n",
+            stats::RESAMPLES,
+            stats::BOOTSTRAP_SEED
+        );
+        s.push_str(&statistics_markdown(table, finished, family, row_name));
     }
     let _ = writeln!(s, "## The paper's numbers (steps, return)\n");
     let recurrent = Family::Recurrent.columns();
