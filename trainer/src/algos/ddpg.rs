@@ -839,7 +839,8 @@ mod tests {
                     repeating,
                     "{variant:?}: the mix"
                 );
-                let eps = 1e-3f32;
+                let eps = 3e-4f32;
+                let mut kinks = 0;
                 for j in 0..b.actions.len() {
                     let q_at = |delta: f32| {
                         let mut a = b.actions.clone();
@@ -849,13 +850,25 @@ mod tests {
                             .forward(&b.obs, &a, &b.phases, &mut c, Par::Seq)
                             .unwrap()[j / 2]
                     };
-                    let numeric = (q_at(eps) - q_at(-eps)) / (2.0 * eps);
+                    let (up, mid, down) = (q_at(eps), q_at(0.0), q_at(-eps));
+                    // A ReLU that switches within +-eps bends the difference quotient: the
+                    // one-sided slopes disagree there, and the central one is no reference.
+                    let (right, left) = ((up - mid) / eps, (mid - down) / eps);
+                    if (right - left).abs() > 0.05 * right.abs().max(left.abs()).max(0.01) {
+                        kinks += 1;
+                        continue;
+                    }
+                    let numeric = (up - down) / (2.0 * eps);
                     assert!(
                         (numeric - d_a[j]).abs() <= 1e-2 * numeric.abs().max(0.1),
                         "{variant:?} {entry:?} {par:?} action {j}: {} vs {numeric}",
                         d_a[j]
                     );
                 }
+                assert!(
+                    kinks <= 2,
+                    "{variant:?} {entry:?}: {kinks} of 32 entries at a kink"
+                );
             }
         }
     }

@@ -199,9 +199,10 @@ mod tests {
         assert_ne!(a, stratified(&[&runs], iqm, 2000, 8));
         assert!(a.low <= a.point && a.point <= a.high, "{a:?}");
         assert_eq!(a.point, iqm(&runs));
-        // The mean's interval reaches down to the failed seed's pull; the IQM's does not.
+        // One failed seed drags the mean far from the bulk; the IQM stays in it.
         let m = stratified(&[&runs], mean, 2000, 7);
-        assert!(m.low < a.low, "{m:?} {a:?}");
+        assert!(m.point < -200.0 && a.point > -21.0, "{m:?} {a:?}");
+        assert!(m.low <= m.point && m.point <= m.high, "{m:?}");
     }
 
     #[test]
