@@ -105,7 +105,7 @@ fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Batch {
 fn emit<T: Serialize>(json: bool, row: &T, text: impl FnOnce()) -> Result<()> {
     if json {
         let line = serde_json::to_string(row).map_err(|e| Error::Usage(e.to_string()))?;
-        println!("{line}");
+        crate::cli::outln!("{line}");
     } else {
         text();
     }
@@ -233,11 +233,12 @@ fn q_train(a: &BenchArgs, recurrent: bool) -> Result<()> {
                 base.batch
             ),
         };
-        println!(
+        crate::cli::outln!(
             "{what}, {} steps per run, {} updates per step",
-            a.steps, base.updates_per_step
+            a.steps,
+            base.updates_per_step
         );
-        println!("{:>10} {:>14}", "variant", "env steps/s");
+        crate::cli::outln!("{:>10} {:>14}", "variant", "env steps/s");
     }
     for variant in VARIANTS {
         let spec = RunSpec {
@@ -267,7 +268,7 @@ fn q_train(a: &BenchArgs, recurrent: bool) -> Result<()> {
             steps_per_s: rate,
         };
         emit(a.json, &row, || {
-            println!("{:>10} {:>14.0}", row.variant, row.steps_per_s);
+            crate::cli::outln!("{:>10} {:>14.0}", row.variant, row.steps_per_s);
         })?;
     }
     Ok(())
@@ -344,14 +345,14 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
     };
     let reference = actions(&exact, &mut ws)?;
     if !a.json {
-        println!(
+        crate::cli::outln!(
             "Phase tables on a Hopper-sized phase actor (11-400-300-3, k = 4, random weights), {} timing rounds of 1000 actions",
             a.rounds
         );
-        println!(
+        crate::cli::outln!(
             "| policy | weight bytes | file bytes | us per action | largest action error (10,000 phases) |"
         );
-        println!("|---|---|---|---|---|");
+        crate::cli::outln!("|---|---|---|---|---|");
     }
     for (name, bytes) in &policies {
         let got = actions(bytes, &mut ws)?;
@@ -381,7 +382,7 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
             max_action_error: max_err,
         };
         emit(a.json, &row, || {
-            println!(
+            crate::cli::outln!(
                 "| {} | {} | {} | {:.1} | {:.2e} |",
                 row.policy,
                 row.weight_bytes,
@@ -419,14 +420,14 @@ fn actor_critic_train(a: &BenchArgs) -> Result<()> {
         return Err(Error::Usage("--threads must be positive".into()));
     }
     if !a.json {
-        println!(
+        crate::cli::outln!(
             "DDPG and TD3 training on {}: environment steps per second with learning (one update per step), {} steps per run, median of {} runs",
             body.name(),
             a.steps,
             a.rounds
         );
-        println!("| learner | variant | threads | steps/s |");
-        println!("|---|---|---|---|");
+        crate::cli::outln!("| learner | variant | threads | steps/s |");
+        crate::cli::outln!("|---|---|---|---|");
     }
     let learners = [Learner::Ddpg, Learner::Td3];
     if let Some(o) = a.only.iter().find(|o| {
@@ -471,9 +472,12 @@ fn actor_critic_train(a: &BenchArgs) -> Result<()> {
                     steps_per_s: rate,
                 };
                 emit(a.json, &row, || {
-                    println!(
+                    crate::cli::outln!(
                         "| {} | {} | {} | {:.1} |",
-                        row.algorithm, row.variant, row.threads, row.steps_per_s
+                        row.algorithm,
+                        row.variant,
+                        row.threads,
+                        row.steps_per_s
                     );
                 })?;
             }
@@ -498,12 +502,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     let variants = [Variant::NoPhase, Variant::Functioned { control_points: 4 }];
     if !a.json {
-        println!(
+        crate::cli::outln!(
             "DDPG update, actor {obs}-400-300-{act}, critic {obs}-400-(+{act})-300-1, f32",
             obs = a.obs,
             act = a.act
         );
-        println!(
+        crate::cli::outln!(
             "{:>7} {:>5} {:>7} {:>11} {:>9} {:>10} {:>12} {:>10}",
             "variant",
             "batch",
@@ -523,7 +527,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 let ratio = plain_rate.map_or(1.0, |p: f64| p / row.updates_per_s);
                 plain_rate.get_or_insert(row.updates_per_s);
                 emit(a.json, &row, || {
-                    println!(
+                    crate::cli::outln!(
                         "{:>7} {:>5} {:>7} {:>11.1} {:>9.2} {:>10.1} {:>12.1} {:>9.0}%",
                         row.variant,
                         batch,

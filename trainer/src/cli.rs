@@ -20,6 +20,18 @@ use crate::{Error, Result};
 /// trainer builds (a policy wider than this is refused with a clear error).
 pub const CLI_CAPACITY: usize = 4096;
 
+/// `print!` for command output, through [`write_out`].
+macro_rules! out {
+    ($($t:tt)*) => { $crate::cli::write_out(format_args!($($t)*)) };
+}
+
+/// `println!` for command output, through [`write_out`].
+macro_rules! outln {
+    () => { $crate::cli::write_out(format_args!("\n")) };
+    ($($t:tt)*) => { $crate::cli::write_out(format_args!("{}\n", format_args!($($t)*))) };
+}
+pub(crate) use outln;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "phaserl",
@@ -387,7 +399,7 @@ struct TrainArgs {
     seed: u64,
     /// Environment steps (default: the paper's 50,000). With --algo ddpg or td3 the short
     /// budget S, which --protocol scales (default: Table 3's S).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     steps: Option<u64>,
     #[command(flatten)]
     dqn: DqnArgs,
@@ -432,7 +444,7 @@ struct ActorCriticArgs {
     tau: Option<f32>,
     /// DDPG/TD3: 2 runs each update's independent passes side by side on a second core (the
     /// results are the same bits at any count).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     threads: usize,
     /// DDPG/TD3: where the critic takes the action in (default: first-layer for DDPG, as its
     /// paper and this one did; input for TD3, as Fujimoto et al. did).
@@ -567,7 +579,7 @@ struct ReproduceArgs {
     #[arg(long)]
     quick: bool,
     /// Seeds per cell (default 5, table3 3; 2 with --quick).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     seeds: Option<u64>,
     /// Print every run as one shell command per line instead of running them (table3: in
     /// stages, each headed by a `# stage N` line).
@@ -586,7 +598,7 @@ struct ReproduceArgs {
     #[arg(long)]
     results: Option<PathBuf>,
     /// Worker threads (default: every core).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     threads: Option<usize>,
     /// Only this family's columns (default: both DQN and DRQN).
     #[arg(long, value_enum)]
@@ -659,7 +671,7 @@ where
             ));
         }
         Err(e) => {
-            print!("{}", e.render());
+            out!("{}", e.render());
             return Ok(());
         }
     };
@@ -753,7 +765,7 @@ fn init(a: InitArgs) -> Result<()> {
         (policy_file::encode(&mlp, &meta)?, mlp.params().len())
     };
     policy_file::write_atomic(&a.out, &bytes)?;
-    println!(
+    outln!(
         "wrote {} ({} bytes, {parameters} parameters)",
         a.out.display(),
         bytes.len()
@@ -866,24 +878,24 @@ fn inspect(a: InspectArgs) -> Result<()> {
     let h = file.header();
     let k = h.variant.control_points();
     if !a.json {
-        println!(
+        outln!(
             "{}: phaserl policy, format version {}",
             a.policy.display(),
             file.version()
         );
-        println!("  {} bytes, CRC-32 {:#010x}", bytes.len(), file.checksum());
+        outln!("  {} bytes, CRC-32 {:#010x}", bytes.len(), file.checksum());
         let sets = if matches!(h.variant, Variant::Table { .. }) {
             "precomputed weight set"
         } else {
             "control point"
         };
-        println!(
+        outln!(
             "  variant {} with {} {sets}{}",
             h.variant.name(),
             k,
             if k == 1 { "" } else { "s" }
         );
-        println!(
+        outln!(
             "  head {}, observation {} values{}",
             head_name(h.head),
             h.observation_dim,
@@ -900,18 +912,26 @@ fn inspect(a: InspectArgs) -> Result<()> {
                     .map(|l| format!("{} {}", l.outputs(), layer_name(l))),
             )
             .collect();
-        println!("  layers {}", widths.join(" -> "));
-        println!("  parameters {}", file.layout().len);
+        outln!("  layers {}", widths.join(" -> "));
+        outln!("  parameters {}", file.layout().len);
         if let Some(e) = &h.estimator {
-            println!(
+            outln!(
                 "  phase estimator: height obs[{}], velocity obs[{}], {} phases, thresholds {} .. {}",
-                e.height_index, e.velocity_index, e.phases, e.low, e.high
+                e.height_index,
+                e.velocity_index,
+                e.phases,
+                e.low,
+                e.high
             );
         }
         let p = &h.provenance;
-        println!(
+        outln!(
             "  provenance: env {}, algorithm {}, seed {}, {} training steps, trainer {}",
-            p.environment, p.algorithm, p.seed, p.training_steps, p.trainer_version
+            p.environment,
+            p.algorithm,
+            p.seed,
+            p.training_steps,
+            p.trainer_version
         );
         return Ok(());
     }
@@ -987,7 +1007,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
         crc32: file.checksum(),
         bytes: bytes.len(),
     };
-    println!(
+    outln!(
         "{}",
         serde_json::to_string(&out).map_err(|e| Error::Usage(e.to_string()))?
     );
@@ -1040,7 +1060,14 @@ fn act(a: ActArgs) -> Result<()> {
             .collect::<std::result::Result<Vec<_>, _>>()?,
         (None, Some(p)) => p
             .split(';')
-            .map(|s| numbers(s, "phase").map(|v| v[0]))
+            .map(|s| match numbers(s, "phase")?[..] {
+                [phase] => Ok(phase),
+                ref several => Err(Error::Usage(format!(
+                    "--phase takes one phase per step (steps separated by ';'), not {} values in \
+                     {s:?}",
+                    several.len()
+                ))),
+            })
             .collect::<Result<Vec<_>>>()?,
         (None, None) => vec![0.0],
     };
@@ -1074,18 +1101,18 @@ fn act(a: ActArgs) -> Result<()> {
             phase: p,
         };
         if a.json {
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
             );
         } else {
             if estimator.is_some() {
-                println!("phase: {} (from the policy's estimator)", line.phase);
+                outln!("phase: {} (from the policy's estimator)", line.phase);
             }
-            println!("outputs: {:?}", line.outputs);
+            outln!("outputs: {:?}", line.outputs);
             match line.action {
-                ActionJson::Discrete(i) => println!("action: {i}"),
-                ActionJson::Continuous(v) => println!("action: {v:?}"),
+                ActionJson::Discrete(i) => outln!("action: {i}"),
+                ActionJson::Continuous(v) => outln!("action: {v:?}"),
             }
         }
     }
@@ -1157,7 +1184,7 @@ fn train(a: TrainArgs) -> Result<()> {
 
 /// What `train` leaves in its folder.
 fn print_wrote(out: &std::path::Path, episodes: usize) {
-    println!(
+    outln!(
         "wrote {} ({episodes} episodes) and {}",
         out.join("log.csv").display(),
         out.join("policy.phrl").display()
@@ -1362,7 +1389,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
                 )));
             }
             let e = locomotion::derive_estimator(body, &policy_file::read(path)?)?;
-            println!(
+            outln!(
                 "estimator from {}: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
                 path.display(),
                 e.height_index,
@@ -1427,9 +1454,13 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
         )?;
     }
     if let Some(e) = out.estimator {
-        println!(
+        outln!(
             "phase estimator in the policy: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
-            e.height_index, e.velocity_index, e.phases, e.low, e.high
+            e.height_index,
+            e.velocity_index,
+            e.phases,
+            e.low,
+            e.high
         );
     }
     print_wrote(&a.out, out.episodes.len());
@@ -1487,18 +1518,19 @@ fn eval(a: EvalArgs) -> Result<()> {
         policy_file::write_atomic(out, line.as_bytes())?;
     }
     if a.json {
-        println!("{line}");
+        outln!("{line}");
     } else {
-        println!(
+        outln!(
             "{name} on {} over {} episodes:",
             spec.name(),
             stats.episodes
         );
-        println!(
+        outln!(
             "  steps  {:.1} +- {:.1}",
-            stats.steps.mean, stats.steps.ci95
+            stats.steps.mean,
+            stats.steps.ci95
         );
-        println!("  return {:.1} +- {:.1}", stats.ret.mean, stats.ret.ci95);
+        outln!("  return {:.1} +- {:.1}", stats.ret.mean, stats.ret.ci95);
     }
     Ok(())
 }
@@ -1546,11 +1578,11 @@ fn replay(a: ReplayArgs) -> Result<()> {
             "first_mismatch": step,
             "difference": what,
         });
-        println!("{line}");
+        outln!("{line}");
     } else if r.is_exact() {
-        println!("{} steps replayed bit for bit", r.matched);
+        outln!("{} steps replayed bit for bit", r.matched);
     } else {
-        println!(
+        outln!(
             "{} steps match; step {} differs: {}",
             r.matched,
             step.unwrap_or(0),
@@ -1576,7 +1608,7 @@ fn export(a: ExportArgs) -> Result<()> {
     };
     let table = crate::phase_table::tabulate(&bytes, a.table, interpolation)?;
     policy_file::write_atomic(&a.out, &table)?;
-    println!(
+    outln!(
         "wrote {} ({} bytes: {} weight sets, {})",
         a.out.display(),
         table.len(),
@@ -1594,18 +1626,19 @@ fn footprint(a: FootprintArgs) -> Result<()> {
     let bytes = policy_file::read(&a.policy)?;
     let f = crate::footprint::of(&bytes)?;
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&f).map_err(|e| Error::Usage(e.to_string()))?
         );
         return Ok(());
     }
-    println!("{}:", a.policy.display());
-    println!(
+    outln!("{}:", a.policy.display());
+    outln!(
         "  flash  {:>9} bytes  (the policy file, read in place; {} of them weights and constants)",
-        f.flash_bytes, f.payload_bytes
+        f.flash_bytes,
+        f.payload_bytes
     );
-    println!(
+    outln!(
         "  RAM    {:>9} bytes  = Workspace<{}> {} + RecurrentState {} + estimator {}",
         f.ram_bytes,
         f.workspace_values,
@@ -1613,7 +1646,7 @@ fn footprint(a: FootprintArgs) -> Result<()> {
         f.recurrent_state_bytes,
         f.estimator_state_bytes
     );
-    println!(
+    outln!(
         "  stack  {:>9} bytes  (deepest use by one step, measured by stack painting on this build: {})",
         f.stack_bytes,
         std::env::consts::ARCH
@@ -1675,7 +1708,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     if a.plan {
         let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
         for r in &runs {
-            println!("{}", tables::command_line(&exe, &dir, r, size.episodes));
+            outln!("{}", tables::command_line(&exe, &dir, r, size.episodes));
         }
         return Ok(());
     }
@@ -1754,7 +1787,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
     let path = results.join(format!("{}.md", table.name()));
     policy_file::write_atomic(&path, md.as_bytes())?;
-    print!("{md}");
+    out!("{md}");
     eprintln!("wrote {}", path.display());
     Ok(())
 }
@@ -1915,21 +1948,28 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     };
     let path = results.join(name);
     policy_file::write_atomic(&path, md.as_bytes())?;
-    print!("{md}");
+    out!("{md}");
     eprintln!("wrote {}", path.display());
     Ok(())
 }
 
-/// Writes `text` to standard output; a reader that has gone away (a closed pipe, as with
-/// `| head`) ends the output quietly.
+/// Writes `text` to standard output ([`write_out`]).
 fn print_out(text: &str) -> Result<()> {
+    write_out(format_args!("{text}"));
+    Ok(())
+}
+
+/// Writes command output to standard output. A reader that has gone away (a closed pipe, as
+/// with `| head`) ends the program at once, quietly and successfully, as Unix tools do; any
+/// other write error ends it with one line and status 1.
+pub fn write_out(args: std::fmt::Arguments<'_>) {
     use std::io::Write as _;
-    match std::io::stdout().lock().write_all(text.as_bytes()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Error::Io {
-            path: "stdout".into(),
-            source: e,
-        }),
-        _ => Ok(()),
+    if let Err(e) = std::io::stdout().lock().write_fmt(args) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: stdout: {e}");
+        std::process::exit(1);
     }
 }
 
@@ -1957,9 +1997,10 @@ fn demo(a: DemoArgs) -> Result<()> {
     let env = EnvSpec::Freeway {
         setting: "8:8,pi:0".into(),
     };
-    println!(
+    outln!(
         "Freeway On-Ramp R 8:8,pi:0: training DQN for {} steps per variant (seed {}), then 1000 greedy episodes from (5, 0) through the runtime",
-        a.steps, a.seed
+        a.steps,
+        a.seed
     );
     let mut rows = Vec::new();
     for (variant, name) in [
@@ -1990,12 +2031,15 @@ fn demo(a: DemoArgs) -> Result<()> {
             dir.join("policy.phrl"),
         ));
     }
-    println!(
+    outln!(
         "{:>8} {:>16} {:>18} {:>9}  policy",
-        "variant", "steps", "return", "seconds"
+        "variant",
+        "steps",
+        "return",
+        "seconds"
     );
     for (name, s, secs, path) in rows {
-        println!(
+        outln!(
             "{name:>8} {:>8.1} ± {:<5.1} {:>9.1} ± {:<6.1} {secs:>9.1}  {}",
             s.steps.mean,
             s.steps.ci95,
@@ -2004,7 +2048,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             path.display()
         );
     }
-    println!(
+    outln!(
         "(Paper, Table 1 feed-forward: Phase-DQN 24 steps, -18 return; DQN-IP 19 steps, -31.5.)"
     );
     Ok(())

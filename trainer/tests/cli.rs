@@ -194,6 +194,33 @@ fn bad_input_is_one_clear_error() {
         fails_cleanly(&phaserl(&["act", ps, "--obs", "1,2,3", "--phase", "inf"])).contains("phase")
     );
     fails_cleanly(&phaserl(&["act", ps, "--obs", "1,x,3"]));
+    // Counts of zero did nothing (or printed nothing) and exited 0.
+    for zero in [
+        &["reproduce", "table1", "--seeds", "0", "--plan"][..],
+        &["reproduce", "table3", "--plan", "--threads", "0"],
+        &["train", "--env", "wind", "--steps", "0", "--out", ps],
+        &[
+            "train",
+            "--env",
+            "hopper-v5",
+            "--algo",
+            "ddpg",
+            "--threads",
+            "0",
+            "--out",
+            ps,
+        ],
+    ] {
+        assert!(
+            fails_cleanly(&phaserl(zero)).contains("invalid value '0'"),
+            "{zero:?}"
+        );
+    }
+    // Two phases for one step were silently cut to the first.
+    assert!(
+        fails_cleanly(&phaserl(&["act", ps, "--obs", "1,2,3", "--phase", "1,2"]))
+            .contains("one phase per step")
+    );
     fails_cleanly(&phaserl(&["init", "--arch", "3", "--out", ps]));
     fails_cleanly(&phaserl(&[
         "init",
@@ -849,4 +876,40 @@ fn train_ddpg_fine_tune_on_hopper_and_eval_it() {
         "--out",
         o,
     ]));
+}
+
+/// A reader that goes away (`phaserl inspect P --json | head -c 100`) ends the output quietly
+/// with status 0, never a panic (status 101).
+#[test]
+fn a_closed_pipe_is_a_normal_end() {
+    use std::io::Read;
+    let p = tmp("wide.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&["init", "--arch", "300,300,300,5", "--out", ps]));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_phaserl"))
+        .args(["inspect", ps, "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 100];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut first)
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
