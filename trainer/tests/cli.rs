@@ -913,3 +913,26 @@ fn a_closed_pipe_is_a_normal_end() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// A huge `--episodes` is work to do, not an allocation made up front: the evaluation runs
+/// (here stopped after a moment) instead of panicking on "capacity overflow" or aborting on a
+/// 32 TB request.
+#[test]
+fn huge_episode_counts_reserve_nothing_up_front() {
+    let p = tmp("huge.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&["init", "--arch", "30,8,8,5", "--variant", "ip", "--out", ps]));
+    for count in ["18446744073709551615", "4000000000000"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_phaserl"))
+            .args(["eval", ps, "--env", "freeway", "--episodes", count])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        let early = child.try_wait().unwrap();
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert!(early.is_none(), "--episodes {count}: ended at once with {early:?}");
+    }
+}

@@ -102,7 +102,8 @@ pub fn evaluate_recorded<E: Environment>(
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut random_action = Vec::new();
     env.reset(Some(seed));
-    let (mut steps, mut returns) = (Vec::with_capacity(episodes), Vec::with_capacity(episodes));
+    // Grown as episodes finish: nothing is reserved up front from a count a user typed.
+    let (mut steps, mut returns) = (Vec::new(), Vec::new());
     for e in 0..episodes {
         if e > 0 {
             env.reset(None);
