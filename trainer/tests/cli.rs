@@ -216,6 +216,26 @@ fn bad_input_is_one_clear_error() {
             "{zero:?}"
         );
     }
+    // A NaN or infinite Freeway setting is refused before anything runs.
+    for setting in ["8:8,inf:0", "nan:8,pi:0", "8:inf,0:0"] {
+        for cmd in [
+            &["eval", "--random", "--env", "freeway", "--setting", setting][..],
+            &[
+                "train",
+                "--env",
+                "freeway",
+                "--setting",
+                setting,
+                "--out",
+                ps,
+            ],
+        ] {
+            assert!(
+                fails_cleanly(&phaserl(cmd)).contains("expected omega1:omega2"),
+                "{cmd:?}"
+            );
+        }
+    }
     // Two phases for one step were silently cut to the first.
     assert!(
         fails_cleanly(&phaserl(&["act", ps, "--obs", "1,2,3", "--phase", "1,2"]))
@@ -921,7 +941,15 @@ fn a_closed_pipe_is_a_normal_end() {
 fn huge_episode_counts_reserve_nothing_up_front() {
     let p = tmp("huge.phrl");
     let ps = p.to_str().unwrap();
-    ok(&phaserl(&["init", "--arch", "30,8,8,5", "--variant", "ip", "--out", ps]));
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,8,8,5",
+        "--variant",
+        "ip",
+        "--out",
+        ps,
+    ]));
     for count in ["18446744073709551615", "4000000000000"] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_phaserl"))
             .args(["eval", ps, "--env", "freeway", "--episodes", count])
@@ -933,6 +961,9 @@ fn huge_episode_counts_reserve_nothing_up_front() {
         let early = child.try_wait().unwrap();
         child.kill().unwrap();
         child.wait().unwrap();
-        assert!(early.is_none(), "--episodes {count}: ended at once with {early:?}");
+        assert!(
+            early.is_none(),
+            "--episodes {count}: ended at once with {early:?}"
+        );
     }
 }

@@ -290,9 +290,11 @@ impl FreewaySetting {
             ))
         };
         let (w, p) = s.split_once(',').ok_or_else(bad)?;
+        // NaN or an infinity would train and then fail at export, or evaluate to a null return.
+        let finite = |v: Option<f32>| v.filter(|v| v.is_finite());
         let pair = |t: &str, f: &dyn Fn(&str) -> Option<f32>| -> Result<[f32; 2]> {
             let (a, b) = t.split_once(':').ok_or_else(bad)?;
-            Ok([f(a).ok_or_else(bad)?, f(b).ok_or_else(bad)?])
+            Ok([finite(f(a)).ok_or_else(bad)?, finite(f(b)).ok_or_else(bad)?])
         };
         Ok(FreewaySetting {
             omega: pair(w, &|x| x.trim().parse().ok())?,
