@@ -23,7 +23,8 @@ const CLOSED: u8 = 4;
 struct Slot {
     state: AtomicU8,
     job: Cell<Option<*mut (dyn FnMut() + Send)>>,
-    panicked: Cell<bool>,
+    /// The payload of a panic in the helper's job, re-raised on the joining thread.
+    panicked: Cell<Option<Box<dyn std::any::Any + Send>>>,
 }
 
 // SAFETY: `job` and `panicked` are written by one side and read by the other only across the
@@ -45,7 +46,7 @@ pub fn with_helper<R>(f: impl FnOnce() -> R) -> R {
     let slot = Slot {
         state: AtomicU8::new(EMPTY),
         job: Cell::new(None),
-        panicked: Cell::new(false),
+        panicked: Cell::new(None),
     };
     std::thread::scope(|s| {
         s.spawn(|| serve(&slot));
@@ -78,7 +79,7 @@ impl Slot {
             // SAFETY: the publisher keeps the closure alive and untouched until the slot is
             // DONE or it has claimed the job itself (see `join`).
             let ok = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() }));
-            self.panicked.set(ok.is_err());
+            self.panicked.set(ok.err());
         }
         true
     }
@@ -177,8 +178,9 @@ where
     let wait = Wait(slot);
     let ra = a();
     drop(wait);
-    if slot.panicked.replace(false) {
-        panic!("the second closure given to pair::join panicked");
+    if let Some(payload) = slot.panicked.take() {
+        // The helper's own panic, message and all, as if it had happened here.
+        panic::resume_unwind(payload);
     }
     match rb {
         Some(rb) => (ra, rb),
@@ -215,9 +217,9 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "the second closure given to pair::join panicked")]
-    fn a_panic_on_the_helper_reaches_the_caller() {
-        with_helper(|| join(|| 1, || -> u32 { panic!("boom") }));
+    #[should_panic(expected = "boom on the helper")]
+    fn a_panic_on_the_helper_reaches_the_caller_with_its_message() {
+        with_helper(|| join(|| 1, || -> u32 { panic!("boom on the helper") }));
     }
 
     #[test]
