@@ -128,17 +128,7 @@ pub fn step_curves(
                 if values.is_empty() {
                     continue;
                 }
-                series.x.push((i + 1) as f64 * width);
-                series
-                    .mean
-                    .push(values.iter().sum::<f64>() / values.len() as f64);
-                series.band.push(
-                    values
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                            (lo.min(v), hi.max(v))
-                        }),
-                );
+                series.push((i + 1) as f64 * width, &values);
             }
             (label.as_str(), series)
         })
@@ -165,17 +155,7 @@ pub fn evaluation_curves(
             let mut series = Series::default();
             for i in 0..len {
                 let values: Vec<f64> = seeds.iter().map(|s| s[i].1).collect();
-                series.x.push(seeds[0][i].0 as f64);
-                series
-                    .mean
-                    .push(values.iter().sum::<f64>() / values.len() as f64);
-                series.band.push(
-                    values
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                            (lo.min(v), hi.max(v))
-                        }),
-                );
+                series.push(seeds[0][i].0 as f64, &values);
             }
             (label.as_str(), series)
         })
@@ -251,6 +231,23 @@ struct Series {
     x: Vec<f64>,
     mean: Vec<f64>,
     band: Vec<(f64, f64)>,
+}
+
+impl Series {
+    /// A point at `x`: the seeds' `values`, their mean and the band from the lowest to the
+    /// highest.
+    fn push(&mut self, x: f64, values: &[f64]) {
+        self.x.push(x);
+        self.mean
+            .push(values.iter().sum::<f64>() / values.len() as f64);
+        self.band.push(
+            values
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                }),
+        );
+    }
 }
 
 fn draw(path: &Path, title: &str, axes: (&str, &str), data: &[(&str, Series)]) -> Result<()> {

@@ -516,15 +516,23 @@ pub fn phase_wins(finished: &[Finished], row: usize, family: Family) -> Option<b
     Some(np?.low > 0.5 && ip?.low > 0.5)
 }
 
+/// A cell's finished runs, in seed order.
+fn runs_of(
+    finished: &[Finished],
+    row: usize,
+    family: Family,
+    variant: Variant,
+) -> impl Iterator<Item = &Finished> {
+    finished.iter().filter(move |f| {
+        f.planned.row == row
+            && f.planned.spec.variant == variant
+            && Family::of(&f.planned.spec) == family
+    })
+}
+
 /// The final returns of a cell's runs, in seed order.
 fn returns(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Vec<f64> {
-    finished
-        .iter()
-        .filter(|f| {
-            f.planned.row == row
-                && f.planned.spec.variant == variant
-                && Family::of(&f.planned.spec) == family
-        })
+    runs_of(finished, row, family, variant)
         .map(|f| f.eval.mean_return)
         .collect()
 }
@@ -565,13 +573,7 @@ fn improvements(
 /// Whether each run failed (1) or not (0): a run fails if it never reaches a goal, every
 /// evaluation episode running into the grid worlds' step cap.
 fn failed(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Vec<f64> {
-    finished
-        .iter()
-        .filter(|f| {
-            f.planned.row == row
-                && f.planned.spec.variant == variant
-                && Family::of(&f.planned.spec) == family
-        })
+    runs_of(finished, row, family, variant)
         .map(|f| {
             let cap = crate::envs::GridConfig::default().max_steps;
             if f.eval.mean_steps >= f64::from(cap) {
