@@ -10,7 +10,7 @@
 //! plain layer, or the four control points of one output of a phase layer. Each input block is
 //! loaded once for all of them and their accumulators are independent, so the adds no longer
 //! wait on one another and the pass runs at the speed the weights stream in; every row's sum is
-//! still taken in the order above, so the bits are those of [`dot`] row by row.
+//! still taken in the order above, so the bits are those of one row at a time.
 
 use phaserl_export::{Activation, F32s};
 use wide::f32x8;
@@ -20,28 +20,6 @@ use crate::phase::ControlPoints;
 #[inline(always)]
 fn le(b: &[u8]) -> f32 {
     f32::from_le_bytes([b[0], b[1], b[2], b[3]])
-}
-
-/// `sum_i w[i] x[i]` in the fixed order above, `w` being little-endian f32 bytes.
-/// Terms past the shorter of the two are ignored.
-#[inline]
-pub(crate) fn dot(w: &[u8], x: &[f32]) -> f32 {
-    let n = x.len().min(w.len() / 4);
-    let [s] = sums([&w[..4 * n]], &x[..n]);
-    s
-}
-
-/// [`dot`] of each of `R` rows with the same `x`, in one pass over `x`: each row's sum in the
-/// fixed order, so exactly [`dot`]'s bits row by row.
-#[inline(always)]
-pub(crate) fn dot_rows<const R: usize>(rows: [&[u8]; R], x: &[f32]) -> [f32; R] {
-    let n = x.len();
-    if rows.iter().all(|r| r.len() >= 4 * n) {
-        sums(rows.map(|r| &r[..4 * n]), x)
-    } else {
-        // A short row (never in a checked file): each on its own.
-        rows.map(|r| dot(r, x))
-    }
 }
 
 /// Eight little-endian f32s.
@@ -54,12 +32,15 @@ fn load8(w: &[u8; 32]) -> f32x8 {
     f32x8::from(v)
 }
 
-/// The sums of rows exactly as long as `x`. The eight accumulators of a row are the eight lanes
-/// of one `f32x8` (lane-wise IEEE multiplies and adds, never fused: the same bits as eight
-/// scalars); every row's vector is updated beside the others' at each block of `x`, then each
-/// row's lanes are combined and its tail added.
+/// `sum_i w[i] x[i]` in the fixed order above for each of `R` rows `w` (little-endian f32
+/// bytes) with the same `x`, in one pass over `x`. The eight accumulators of a row are the eight
+/// lanes of one `f32x8` (lane-wise IEEE multiplies and adds, never fused: the same bits as
+/// eight scalars); every row's vector is updated beside the others' at each block of `x`, then
+/// each row's lanes are combined and its tail added, so the bits are those of one row at a
+/// time. Every row is exactly `4 x.len()` bytes, as [`Set`] cuts them; another length
+/// (impossible for a checked file) gives a wrong sum, never a panic.
 #[inline(always)]
-fn sums<const R: usize>(rows: [&[u8]; R], x: &[f32]) -> [f32; R] {
+pub(crate) fn dot_rows<const R: usize>(rows: [&[u8]; R], x: &[f32]) -> [f32; R] {
     let (xb, x_tail) = x.as_chunks::<8>();
     let blocks = xb.len();
     // Every row cut to exactly `blocks` blocks, so that indexing them by a block below `blocks`
@@ -234,7 +215,8 @@ impl<'a> DenseWeights<'a> {
             .iter_mut()
             .zip(set.rest(done, rb, x.len()))
         {
-            *yo = output(act, dot(row, x) + b, &mut finite);
+            let [z] = dot_rows([row], x);
+            *yo = output(act, z + b, &mut finite);
         }
         finite
     }
