@@ -56,9 +56,8 @@ pub fn save<T: Serialize>(dir: &Path, identity: &str, state: &T) -> Result<()> {
 }
 
 /// Reads `dir`'s checkpoint, refusing it unless its checksum holds and the run `identity`
-/// wrote it. Stale temporary files of a killed write are removed first.
+/// wrote it.
 pub fn load<T: DeserializeOwned>(dir: &Path, identity: &str) -> Result<T> {
-    remove_stale_temporaries(dir);
     let file = path(dir);
     let bytes = policy_file::read(&file)?;
     let payload = checked_payload(&bytes, identity)
@@ -177,8 +176,14 @@ mod tests {
         save(&dir, "run", &1u8).unwrap();
         let stale = dir.join(format!(".{FILE}.tmp4242"));
         std::fs::write(&stale, b"half").unwrap();
-        assert_eq!(load::<u8>(&dir, "run").unwrap(), 1);
+        let resume = crate::experiments::run::Checkpointing {
+            dir: &dir,
+            every: 1,
+            resume: true,
+        };
+        assert!(resume.resuming());
         assert!(!stale.exists());
+        assert_eq!(load::<u8>(&dir, "run").unwrap(), 1);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

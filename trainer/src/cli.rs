@@ -1440,19 +1440,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
             a.out.join("checkpoint.bin").display()
         );
     }
-    crate::experiments::run::write(
-        &a.out,
-        &crate::experiments::run::RunOutput {
-            episodes: out.episodes.clone(),
-            policy: out.policy,
-        },
-    )?;
-    if spec.eval.is_some() {
-        policy_file::write_atomic(
-            &a.out.join("eval.csv"),
-            crate::experiments::run::evals_csv(&out.evals).as_bytes(),
-        )?;
-    }
+    out.write(&a.out, spec.eval.is_some())?;
     if let Some(e) = out.estimator {
         outln!(
             "phase estimator in the policy: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
@@ -1755,19 +1743,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     }
     curves_md.push_str("\n## Performance profiles\n\nPer family, the share of all runs (every row's, pooled) whose final return is above each threshold, per variant, with its 95% bootstrap band (Agarwal et al. 2021's score distributions).\n\n");
     for &family in &families {
-        let per_variant: Vec<(String, Vec<f64>)> = tables::VARIANTS
-            .iter()
-            .map(|&v| {
-                let runs = finished
-                    .iter()
-                    .filter(|f| {
-                        f.planned.spec.variant == v && tables::Family::of(&f.planned.spec) == family
-                    })
-                    .map(|f| f.eval.mean_return)
-                    .collect();
-                (v.name().to_owned(), runs)
-            })
-            .collect();
+        let per_variant = tables::profile_runs(&finished, family);
         let (png, what) = match family {
             tables::Family::FeedForward => (format!("{}_profile.png", table.name()), "DQN"),
             tables::Family::Recurrent => (format!("{}_profile_drqn.png", table.name()), "DRQN"),
@@ -1883,9 +1859,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from(format!("runs/table3{suffix}")));
     if a.plan {
         let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
-        let (first, rest): (Vec<&table3::Planned>, Vec<&table3::Planned>) =
-            runs.iter().partition(|p| sweep.is_threshold_source(p));
-        let stages = [first, rest];
+        let stages = sweep.stages(&runs);
         let mut out = String::new();
         match a.stage {
             Some(n) => {
@@ -1911,7 +1885,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
                 }
             }
         }
-        print_out(&out)?;
+        out!("{out}");
         return Ok(());
     }
     let start = std::time::Instant::now();
@@ -1950,12 +1924,6 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     policy_file::write_atomic(&path, md.as_bytes())?;
     out!("{md}");
     eprintln!("wrote {}", path.display());
-    Ok(())
-}
-
-/// Writes `text` to standard output ([`write_out`]).
-fn print_out(text: &str) -> Result<()> {
-    write_out(format_args!("{text}"));
     Ok(())
 }
 

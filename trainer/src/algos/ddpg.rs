@@ -697,14 +697,13 @@ impl Ddpg {
                 for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in
                     critics.iter_mut().zip(critic_targets).zip(opts).zip(grads)
                 {
-                    let (body, head) = (&mut target.body, &mut target.head);
-                    let head = actor_due.then(|| following(head, tau));
-                    if let (Some(online), body) = (&mut critic.body, body) {
-                        let body = body.as_mut().filter(|_| actor_due);
-                        let body = body.map(|b| following(b, tau));
-                        body_opt.step_tracked(online.params_mut(), g_body, body, threads);
+                    if let Some(online) = &mut critic.body {
+                        let t = target.body.as_mut().filter(|_| actor_due);
+                        let t = t.map(|b| following(b, tau));
+                        body_opt.step_tracked(online.params_mut(), g_body, t, threads);
                     }
-                    head_opt.step_tracked(critic.head.params_mut(), g_head, head, threads);
+                    let t = actor_due.then(|| following(&mut target.head, tau));
+                    head_opt.step_tracked(critic.head.params_mut(), g_head, t, threads);
                 }
             }
         }

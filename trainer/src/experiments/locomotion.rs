@@ -11,6 +11,8 @@
 //! The paper counts 10,000 and 40,000 episodes; phaserl counts steps, so that every variant gets
 //! the same experience whatever its episodes' lengths.
 
+use std::path::Path;
+
 use phaserl_export::{EstimatorSpec, Provenance, Variant};
 use phaserl_runtime::{PhaseEstimator, Policy, Workspace};
 use serde::{Deserialize, Serialize};
@@ -19,8 +21,9 @@ use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
 use crate::algos::dqn::EpisodeRecord;
 use crate::envs::{Action, Body, Environment, Locomotion};
 use crate::experiments::eval::evaluate;
-use crate::experiments::run::{Checkpointing, EvalPoint, LiveLogs, next_multiple};
+use crate::experiments::run::{self, Checkpointing, EvalPoint, LiveLogs, next_multiple};
 use crate::nn::par_from_threads;
+use crate::policy_file;
 use crate::policy_file::TRAINER_VERSION;
 use crate::{Error, Result};
 
@@ -39,6 +42,10 @@ pub enum Protocol {
 pub const LONG_FACTOR: u64 = 4;
 /// The share of `S` the fine-tune protocol trains its `np` start for.
 pub const FINE_TUNE_SPLIT: f64 = 0.7;
+/// The step at which fine-tuning, `total` steps in all, switches from `np` to `phase`.
+pub fn fine_tune_switch_step(total: u64) -> u64 {
+    ((total as f64) * FINE_TUNE_SPLIT).round() as u64
+}
 /// Fine-tuning's learning rates over the start's.
 pub const FINE_TUNE_LR_SCALE: f64 = 0.1;
 /// Control points of the fine-tuned `phase` networks (the paper's `k = 4`).
@@ -198,8 +205,7 @@ impl LocomotionSpec {
 
     /// The step at which fine-tuning switches from `np` to `phase` (fine-tuning only).
     pub fn fine_tune_at(&self) -> Option<u64> {
-        (self.protocol == Protocol::FineTune)
-            .then(|| ((self.short_steps as f64) * FINE_TUNE_SPLIT).round() as u64)
+        (self.protocol == Protocol::FineTune).then(|| fine_tune_switch_step(self.short_steps))
     }
 }
 
@@ -216,6 +222,21 @@ pub struct LocomotionOutput {
     pub estimator: Option<EstimatorSpec>,
     /// The step it resumed from, when it did.
     pub resumed_at: Option<u64>,
+}
+
+impl LocomotionOutput {
+    /// Writes the run folder's `log.csv` and `policy.phrl` and, for a run that evaluated during
+    /// training, `eval.csv`, each atomically (the bytes the growing files reached).
+    pub fn write(&self, dir: &Path, with_evals: bool) -> Result<()> {
+        run::write_files(dir, &self.episodes, &self.policy)?;
+        if with_evals {
+            policy_file::write_atomic(
+                &dir.join("eval.csv"),
+                run::evals_csv(&self.evals).as_bytes(),
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// What a locomotion checkpoint holds besides the run's identity.

@@ -394,10 +394,15 @@ fn train_agent<A: QAgent>(
 /// Writes a run's `log.csv` and `policy.phrl` into `dir` (created if needed), each atomically.
 /// (`log.csv` has the same bytes as the one that grew during training.)
 pub fn write(dir: &Path, out: &RunOutput) -> Result<()> {
+    write_files(dir, &out.episodes, &out.policy)
+}
+
+/// [`write`] from the parts.
+pub fn write_files(dir: &Path, episodes: &[EpisodeRecord], policy: &[u8]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|source| Error::Io {
         path: dir.display().to_string(),
         source,
     })?;
-    policy_file::write_atomic(&dir.join("log.csv"), episodes_csv(&out.episodes).as_bytes())?;
-    policy_file::write_atomic(&dir.join("policy.phrl"), &out.policy)
+    policy_file::write_atomic(&dir.join("log.csv"), episodes_csv(episodes).as_bytes())?;
+    policy_file::write_atomic(&dir.join("policy.phrl"), policy)
 }

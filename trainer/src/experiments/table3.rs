@@ -22,7 +22,7 @@ use crate::envs::Body;
 use crate::experiments::eval::{Interval, evaluate};
 use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
 use crate::experiments::plot::StepCurve;
-use crate::experiments::run::{self, Checkpointing, EnvSpec, RunOutput};
+use crate::experiments::run::{Checkpointing, EnvSpec};
 use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
 use crate::experiments::tables::{EvalRecord, read_eval};
 use crate::policy_file;
@@ -253,6 +253,12 @@ impl Sweep {
         p.column == self.threshold_column()
     }
 
+    /// `runs` in their two stages: the threshold sources, then the runs that read them.
+    pub fn stages<'p>(&self, runs: impl IntoIterator<Item = &'p Planned>) -> [Vec<&'p Planned>; 2] {
+        let (first, rest) = runs.into_iter().partition(|p| self.is_threshold_source(p));
+        [first, rest]
+    }
+
     /// Every run: the threshold sources first (stage 1: the others read their thresholds),
     /// then the rest (stage 2), longest first so that the workers finish together, and the
     /// critic comparison last.
@@ -401,17 +407,7 @@ impl Sweep {
             resume: true,
         };
         let out = locomotion::train(&self.spec(dir, p)?, Some(ck), |_| {}, |_| {})?;
-        run::write(
-            &folder,
-            &RunOutput {
-                episodes: out.episodes,
-                policy: out.policy.clone(),
-            },
-        )?;
-        policy_file::write_atomic(
-            &folder.join("eval.csv"),
-            run::evals_csv(&out.evals).as_bytes(),
-        )?;
+        out.write(&folder, true)?;
         let env = EnvSpec::Locomotion { body: p.body };
         let policy = phaserl_runtime::Policy::from_bytes(&out.policy)?;
         let mut e = env.build(None, EVAL_SEED, 1)?;
@@ -438,9 +434,7 @@ impl Sweep {
             .iter()
             .filter(|p| !dir.join(&p.folder).join("eval.json").exists())
             .collect();
-        let (first, rest): (Vec<&Planned>, Vec<&Planned>) =
-            todo.into_iter().partition(|p| self.is_threshold_source(p));
-        for stage in [first, rest] {
+        for stage in self.stages(todo) {
             super::in_parallel(&stage, workers, |p| {
                 self.execute(dir, p)?;
                 on_done(p);
@@ -456,7 +450,7 @@ impl Column {
     fn fine_tune_split(self, short: u64) -> Option<(u64, u64)> {
         (self.protocol == Protocol::FineTune).then(|| {
             let total = self.steps_flag(short);
-            let np = ((total as f64) * locomotion::FINE_TUNE_SPLIT).round() as u64;
+            let np = locomotion::fine_tune_switch_step(total);
             (np, total - np)
         })
     }
@@ -554,6 +548,19 @@ pub struct Cell {
     pub last_seeds: Vec<f64>,
 }
 
+/// The finished runs of `body` and `column`, with their seeds, in seed order.
+fn finished_in<'f>(
+    runs: &'f [Planned],
+    finished: &'f [Option<Finished>],
+    body: Body,
+    column: Column,
+) -> impl Iterator<Item = (u64, &'f Finished)> {
+    runs.iter()
+        .zip(finished)
+        .filter(move |(p, _)| p.body == body && p.column == column)
+        .filter_map(|(p, f)| f.as_ref().map(|f| (p.seed, f)))
+}
+
 /// The cell of `body` and `column` from the finished runs.
 pub fn cell(
     runs: &[Planned],
@@ -561,14 +568,7 @@ pub fn cell(
     body: Body,
     column: Column,
 ) -> Option<Cell> {
-    let done: Vec<&Finished> = runs
-        .iter()
-        .zip(finished)
-        .filter(|(p, _)| p.body == body && p.column == column)
-        .filter_map(|(_, f)| f.as_ref())
-        .collect();
-    let seeds: Vec<f64> = done.iter().map(|f| f.eval.mean_return).collect();
-    let last_seeds: Vec<f64> = done.iter().filter_map(|f| f.last_evals()).collect();
+    let (seeds, last_seeds) = cell_runs(runs, finished, body, column);
     (!seeds.is_empty()).then(|| Cell {
         ret: Interval::of(&seeds),
         seeds,
@@ -602,7 +602,7 @@ pub fn markdown(
         }
     };
     let short = sweep.short_steps;
-    let ft_np = (short as f64 * locomotion::FINE_TUNE_SPLIT).round() as u64;
+    let ft_np = locomotion::fine_tune_switch_step(short);
     let _ = writeln!(
         s,
         "Made by {command}.\n\n**final**: mean return over {} greedy evaluation episodes of the \
@@ -657,12 +657,7 @@ pub fn markdown(
     let _ = writeln!(s, "|---|---|---|---|---|");
     for body in BODIES {
         for &c in cols {
-            let per: Vec<(u64, &Finished)> = runs
-                .iter()
-                .zip(finished)
-                .filter(|(p, _)| p.body == body && p.column == c)
-                .filter_map(|(p, f)| f.as_ref().map(|f| (p.seed, f)))
-                .collect();
+            let per: Vec<(u64, &Finished)> = finished_in(runs, finished, body, c).collect();
             if per.is_empty() {
                 continue;
             }
@@ -719,15 +714,13 @@ fn cell_runs(
     body: Body,
     column: Column,
 ) -> (Vec<f64>, Vec<f64>) {
-    let done: Vec<&Finished> = runs
-        .iter()
-        .zip(finished)
-        .filter(|(p, _)| p.body == body && p.column == column)
-        .filter_map(|(_, f)| f.as_ref())
-        .collect();
     (
-        done.iter().map(|f| f.eval.mean_return).collect(),
-        done.iter().filter_map(|f| f.last_evals()).collect(),
+        finished_in(runs, finished, body, column)
+            .map(|(_, f)| f.eval.mean_return)
+            .collect(),
+        finished_in(runs, finished, body, column)
+            .filter_map(|(_, f)| f.last_evals())
+            .collect(),
     )
 }
 
@@ -876,12 +869,8 @@ pub fn curves(
                 let series: Vec<(String, Vec<StepCurve>)> = cols
                     .iter()
                     .map(|&c| {
-                        let seeds = runs
-                            .iter()
-                            .zip(finished)
-                            .filter(|(p, _)| p.body == body && p.column == c)
-                            .filter_map(|(_, f)| f.as_ref())
-                            .map(|f| {
+                        let seeds = finished_in(runs, finished, body, c)
+                            .map(|(_, f)| {
                                 if kind == "eval" {
                                     f.evals.clone()
                                 } else {

@@ -530,6 +530,22 @@ fn runs_of(
     })
 }
 
+/// Per variant, the final returns of `family`'s runs on every row, pooled: what a performance
+/// profile is drawn from.
+pub fn profile_runs(finished: &[Finished], family: Family) -> Vec<(String, Vec<f64>)> {
+    VARIANTS
+        .iter()
+        .map(|&v| {
+            let runs = finished
+                .iter()
+                .filter(|f| f.planned.spec.variant == v && Family::of(&f.planned.spec) == family)
+                .map(|f| f.eval.mean_return)
+                .collect();
+            (v.name().to_owned(), runs)
+        })
+        .collect()
+}
+
 /// The final returns of a cell's runs, in seed order.
 fn returns(finished: &[Finished], row: usize, family: Family, variant: Variant) -> Vec<f64> {
     runs_of(finished, row, family, variant)
