@@ -31,8 +31,14 @@ fn c_example() -> PathBuf {
     );
     let exe = target.join(format!("c_example-{}", std::process::id()));
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-    let out = Command::new(cc)
-        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-I"])
+    let mut cmd = Command::new(cc);
+    cmd.args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-g"]);
+    // Every out-of-bounds access or undefined behaviour in the example fails the run.
+    if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
+        cmd.args(["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]);
+    }
+    let out = cmd
+        .arg("-I")
         .arg(root().join("capi/include"))
         .arg(root().join("examples/c/main.c"))
         .arg(target.join("release/libphaserl_capi.a"))
@@ -128,5 +134,36 @@ fn the_c_example_acts_like_rust_and_names_every_failure() {
             "{name}: a flip in the last step's bytes"
         );
     }
+    bad_files_fail_cleanly(&exe);
     let _ = std::fs::remove_file(exe);
+}
+
+/// A missing or short log, a log of another policy and a policy too large for the example's
+/// buffer each exit non-zero with a message, under AddressSanitizer and UBSan.
+fn bad_files_fail_cleanly(exe: &Path) {
+    let dir = std::env::temp_dir().join(format!("phaserl-c-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let policy = root().join("tests/data/q_phase.phrl");
+    let short = dir.join("short.log");
+    std::fs::write(&short, b"PHR").unwrap();
+    let huge = dir.join("huge.phrl");
+    std::fs::write(&huge, vec![0u8; (4 << 20) + 1]).unwrap();
+    let other = root().join("tests/data/drqn_phase.log");
+    for (args, says) in [
+        (vec![policy.clone(), dir.join("missing.log")], "missing.log"),
+        (vec![policy.clone(), short], "replay: PHASERL_"),
+        (vec![policy.clone(), other], "replay: PHASERL_"),
+        (vec![huge], "larger than this example's"),
+    ] {
+        let out = Command::new(exe).args(&args).output().unwrap();
+        let all = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {all}");
+        assert!(all.contains(says), "{args:?}: {all}");
+        assert!(!all.contains("Sanitizer"), "{args:?}: {all}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
 }

@@ -8,8 +8,9 @@
  *   ./c_example POLICY.phrl [LOG]
  *
  * Prints one line per step: the action, then every output as its f32 bit pattern in hex,
- * so the Rust side can compare bit for bit. (Reading the file uses stdio only because this
- * example runs on a workstation; on a device the bytes sit in flash.)
+ * so the Rust side can compare bit for bit. Exits 0 only when everything worked and, given
+ * a LOG, it replayed bit for bit. (Reading the file uses stdio only because this example runs
+ * on a workstation; on a device the bytes sit in flash.)
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -17,7 +18,8 @@
 
 #include "phaserl.h"
 
-#define MAX_FILE (1 << 20)
+/* Room for a Hopper-sized f32 phase actor (2 MB); a larger file is refused by name. */
+#define MAX_FILE (4 << 20)
 #define STEPS 40
 
 static uint8_t policy_bytes[MAX_FILE];
@@ -25,12 +27,27 @@ static uint8_t log_bytes[MAX_FILE];
 /* The runtime's RAM: the handle, two activation buffers and the recurrent state. */
 static uint8_t memory[1 << 16];
 
-static size_t read_file(const char *path, uint8_t *buf) {
+/* Reads the whole file into buf; 0 on success, 1 (after saying why) when it cannot be read
+ * or does not fit. */
+static int read_file(const char *path, uint8_t *buf, size_t *len) {
     FILE *f = fopen(path, "rb");
-    if (!f) return 0;
+    if (!f) {
+        perror(path);
+        return 1;
+    }
     size_t n = fread(buf, 1, MAX_FILE, f);
+    int more = fgetc(f) != EOF, bad = ferror(f);
     fclose(f);
-    return n;
+    if (bad) {
+        fprintf(stderr, "%s: read error\n", path);
+        return 1;
+    }
+    if (more) {
+        fprintf(stderr, "%s: larger than this example's %d-byte buffer\n", path, MAX_FILE);
+        return 1;
+    }
+    *len = n;
+    return 0;
 }
 
 static int fail(const char *what, phaserl_status s) {
@@ -43,7 +60,8 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s POLICY.phrl [LOG]\n", argv[0]);
         return 2;
     }
-    size_t len = read_file(argv[1], policy_bytes);
+    size_t len = 0;
+    if (read_file(argv[1], policy_bytes, &len)) return 1;
     phaserl_status s;
     size_t need = phaserl_memory_size(policy_bytes, len, &s);
     if (s != PHASERL_OK) return fail("memory_size", s);
@@ -97,12 +115,17 @@ int main(int argc, char **argv) {
     if (argc > 2) {
         s = phaserl_load(policy_bytes, len, memory, sizeof memory, &p);
         if (s != PHASERL_OK) return fail("reload", s);
-        size_t log_len = read_file(argv[2], log_bytes), matched = 0, at = 0;
+        size_t log_len = 0, matched = 0, at = 0;
+        if (read_file(argv[2], log_bytes, &log_len)) return 1;
         s = phaserl_replay(p, log_bytes, log_len, &matched, &at);
         printf("replay: %s, %zu steps matched\n", phaserl_status_name(s), matched);
+        if (s != PHASERL_OK) return 1;
+        /* A flipped bit in the last step must be caught. A log that replayed holds at least its
+         * 16-byte preamble, so the byte written is inside the buffer's data. */
         log_bytes[log_len - 3] ^= 0x10;
-        s = phaserl_replay(p, log_bytes, log_len, &matched, &at);
-        printf("replay of a flipped log: %s at step %zu\n", phaserl_status_name(s), at);
+        phaserl_status flipped = phaserl_replay(p, log_bytes, log_len, &matched, &at);
+        printf("replay of a flipped log: %s at step %zu\n", phaserl_status_name(flipped), at);
+        if (flipped == PHASERL_OK) return 1;
     }
     return 0;
 }

@@ -1,9 +1,17 @@
 //! Reading and writing whole policy files. The byte layout is documented in `FORMAT.md`.
 
+use crate::layout::Array;
 use crate::{
-    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, Layout, MAGIC, MAX_HEADER_LEN,
-    OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result,
+    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, GateLayout, Header, Layout, MAGIC, MAX_HEADER_LEN,
+    OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result, WeightEncoding, Weights,
 };
+
+/// CRC-32 (IEEE, as zlib's), one byte per table lookup.
+const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// The version that stores weights as f32, the one written for f32 files so that every reader
+/// since it takes them.
+const F32_VERSION: u16 = 3;
 
 /// A parsed, checked policy file that borrows its bytes.
 ///
@@ -14,8 +22,9 @@ use crate::{
 pub struct PolicyFile<'a> {
     version: u16,
     header: Header<'a>,
+    encoding: WeightEncoding,
     layout: Layout,
-    payload: F32s<'a>,
+    payload: &'a [u8],
     checksum: u32,
 }
 
@@ -32,25 +41,64 @@ fn padding(header_len: usize) -> usize {
     (4 - (PREAMBLE_LEN + header_len) % 4) % 4
 }
 
-fn check_values(header: &Header<'_>, layout: &Layout, get: impl Fn(usize) -> f32) -> Result<()> {
-    for index in 0..layout.len {
-        if !get(index).is_finite() {
-            return Err(Error::NonFinite { index });
+/// Every stored number is usable: f32 and f16 values finite, `i8` scales finite and not
+/// negative, standard deviations positive, action bounds ordered. `payload` is exactly
+/// `layout.stored_len(encoding)` bytes.
+fn check_values(layout: &Layout, encoding: WeightEncoding, payload: &[u8]) -> Result<()> {
+    let mut at = 0;
+    for (values, array) in layout.arrays() {
+        let n = array.stored_len(values.len(), encoding);
+        let bytes = payload
+            .get(at..at + n)
+            .ok_or(Error::Length("payload too short"))?;
+        at += n;
+        let non_finite = |k: usize| Error::NonFinite {
+            index: values.start + k,
+        };
+        let f32s = |bytes: &[u8]| F32s::new(bytes).iter().position(|v| !v.is_finite());
+        match (array, encoding) {
+            (Array::Plain, _) | (Array::Weights { .. }, WeightEncoding::F32) => {
+                if let Some(k) = f32s(bytes) {
+                    return Err(non_finite(k));
+                }
+            }
+            (Array::Weights { .. }, WeightEncoding::F16) => {
+                let bad = bytes
+                    .chunks_exact(2)
+                    .position(|b| u16::from_le_bytes([b[0], b[1]]) & 0x7c00 == 0x7c00);
+                if let Some(k) = bad {
+                    return Err(non_finite(k));
+                }
+            }
+            (Array::Weights { .. }, WeightEncoding::I8) => {
+                let scales = F32s::new(&bytes[values.len()..]);
+                if scales.iter().any(|s| !(s.is_finite() && s >= 0.0)) {
+                    return Err(Error::Value(
+                        "i8 row scales must be finite and not negative",
+                    ));
+                }
+            }
         }
     }
+    let array = |r: &core::ops::Range<usize>| {
+        let b = layout.stored(encoding, r).and_then(|b| payload.get(b));
+        F32s::new(b.unwrap_or(&[]))
+    };
     if let Some(std) = &layout.observation_std
-        && std.clone().any(|i| get(i) <= 0.0)
+        && array(std).iter().any(|s| s <= 0.0)
     {
         return Err(Error::Value(
             "observation standard deviation must be positive",
         ));
     }
     if let (Some(low), Some(high)) = (&layout.action_low, &layout.action_high)
-        && low.clone().zip(high.clone()).any(|(l, h)| get(l) > get(h))
+        && array(low)
+            .iter()
+            .zip(array(high).iter())
+            .any(|(l, h)| l > h)
     {
         return Err(Error::Value("action bounds must satisfy low <= high"));
     }
-    debug_assert!(header.validate().is_ok());
     Ok(())
 }
 
@@ -82,10 +130,15 @@ impl<'a> PolicyFile<'a> {
             return Err(Error::Length("header longer than 4096 bytes"));
         }
         let header_len = header_len as usize;
-        let payload_floats = u32_at(bytes, 12) as usize;
+        // Versions 2 and 3 count the payload in f32s; version 4 in bytes.
+        let payload_words = u32_at(bytes, 12) as usize;
+        let payload_len = if version >= 4 {
+            Some(payload_words)
+        } else {
+            payload_words.checked_mul(4)
+        };
         let payload_at = PREAMBLE_LEN + header_len + padding(header_len);
-        let total = payload_floats
-            .checked_mul(4)
+        let total = payload_len
             .and_then(|p| p.checked_add(payload_at + CHECKSUM_LEN))
             .ok_or(Error::Length("payload length overflows"))?;
         if bytes.len() < total {
@@ -96,13 +149,18 @@ impl<'a> PolicyFile<'a> {
         }
         let body = &bytes[..total - CHECKSUM_LEN];
         let stored = u32_at(bytes, total - CHECKSUM_LEN);
-        let computed = crc32fast::hash(body);
+        let computed = CRC32.checksum(body);
         if stored != computed {
             return Err(Error::ChecksumMismatch { stored, computed });
         }
         let header_bytes = &bytes[PREAMBLE_LEN..PREAMBLE_LEN + header_len];
         let (header, rest): (Header<'a>, _) =
             postcard::take_from_bytes(header_bytes).map_err(|_| Error::HeaderDecode)?;
+        let (encoding, rest) = if version >= 4 {
+            postcard::take_from_bytes(rest).map_err(|_| Error::HeaderDecode)?
+        } else {
+            (WeightEncoding::F32, rest)
+        };
         if !rest.is_empty() {
             return Err(Error::Length(
                 "header length field exceeds the encoded header",
@@ -116,16 +174,22 @@ impl<'a> PolicyFile<'a> {
         }
         header.validate()?;
         let layout = Layout::of(&header)?;
-        if layout.len != payload_floats {
+        let implied = if version >= 4 {
+            layout.stored_len(encoding)
+        } else {
+            layout.len
+        };
+        if implied != payload_words {
             return Err(Error::Length(
                 "payload length differs from what the header implies",
             ));
         }
-        let payload = F32s::new(&body[payload_at..]);
-        check_values(&header, &layout, |i| payload.get(i).unwrap_or(f32::NAN))?;
+        let payload = &body[payload_at..];
+        check_values(&layout, encoding, payload)?;
         Ok(PolicyFile {
             version,
             header,
+            encoding,
             layout,
             payload,
             checksum: computed,
@@ -142,13 +206,18 @@ impl<'a> PolicyFile<'a> {
         &self.header
     }
 
-    /// Where each array sits in the payload.
+    /// How the layers' weights are stored.
+    pub fn encoding(&self) -> WeightEncoding {
+        self.encoding
+    }
+
+    /// Where each array sits in the payload, in values.
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
 
-    /// The whole payload.
-    pub fn payload(&self) -> F32s<'a> {
+    /// The whole payload's bytes.
+    pub fn payload(&self) -> &'a [u8] {
         self.payload
     }
 
@@ -157,29 +226,179 @@ impl<'a> PolicyFile<'a> {
         self.checksum
     }
 
-    /// The payload array at `range` (a range taken from [`layout`](Self::layout)).
+    /// The f32 array at `range` (normalisation, bounds or biases: a range taken from
+    /// [`layout`](Self::layout)); for f32 weights, a weight array too.
     pub fn array(&self, range: &core::ops::Range<usize>) -> F32s<'a> {
         // Ranges come from the layout, which parsing checked against the payload's length.
-        self.payload.slice(range.clone()).unwrap_or(F32s::new(&[]))
+        let bytes = self.layout.stored(self.encoding, range);
+        F32s::new(bytes.and_then(|b| self.payload.get(b)).unwrap_or(&[]))
+    }
+
+    /// Every value of the payload in [`Layout`] order, weights decoded to f32: what
+    /// [`encode_with`] takes to write the same policy again (in any encoding).
+    pub fn values(&self) -> impl Iterator<Item = f32> + '_ {
+        let mut at = 0;
+        self.layout.arrays().flat_map(move |(values, array)| {
+            let n = array.stored_len(values.len(), self.encoding);
+            let bytes = self.payload.get(at..at + n).unwrap_or(&[]);
+            at += n;
+            let (plain, weights) = match array {
+                Array::Plain => (Some(F32s::new(bytes).iter()), None),
+                Array::Weights { rows } => {
+                    let len = values.len();
+                    let stored = len * self.encoding.bytes();
+                    let (w, scales) = bytes.split_at(stored.min(bytes.len()));
+                    let row_len = len.checked_div(rows).unwrap_or(0);
+                    let w = Weights::new(self.encoding, w, F32s::new(scales), row_len);
+                    (
+                        None,
+                        Some((0..len).map(move |i| w.get(i).unwrap_or(f32::NAN))),
+                    )
+                }
+            };
+            plain
+                .into_iter()
+                .flatten()
+                .chain(weights.into_iter().flatten())
+        })
+    }
+
+    /// A gate's weights in the file's encoding.
+    pub fn weights(&self, gate: &GateLayout) -> Weights<'a> {
+        let at = self.layout.stored_weights(self.encoding, gate);
+        let get = |r: core::ops::Range<usize>| self.payload.get(r).unwrap_or(&[]);
+        let row_len = gate.weights.len().checked_div(gate.bias.len()).unwrap_or(0);
+        Weights::new(
+            self.encoding,
+            get(at.weights),
+            F32s::new(get(at.scales)),
+            row_len,
+        )
     }
 }
 
-fn header_len(header: &Header<'_>) -> Result<usize> {
-    postcard::serialize_with_flavor(header, postcard::ser_flavors::Size::default())
-        .map_err(|_| Error::HeaderDecode)
+/// Header bytes: the header, then for version 4 the weight encoding.
+fn header_len(header: &Header<'_>, encoding: WeightEncoding) -> Result<usize> {
+    let size = |v: &dyn erased::Size| v.size().ok_or(Error::HeaderDecode);
+    let h = size(header)?;
+    Ok(if encoding == WeightEncoding::F32 {
+        h
+    } else {
+        h + size(&encoding)?
+    })
+}
+
+/// Postcard sizes without naming each type's serializer.
+mod erased {
+    pub(super) trait Size {
+        fn size(&self) -> Option<usize>;
+    }
+    impl<T: serde::Serialize> Size for T {
+        fn size(&self) -> Option<usize> {
+            postcard::serialize_with_flavor(self, postcard::ser_flavors::Size::default()).ok()
+        }
+    }
 }
 
 /// Bytes that [`encode`] writes for `header` and a payload of `payload_floats` values.
 pub fn encoded_len(header: &Header<'_>, payload_floats: usize) -> Result<usize> {
-    let h = header_len(header)?;
+    let h = header_len(header, WeightEncoding::F32)?;
     Ok(PREAMBLE_LEN + h + padding(h) + payload_floats * 4 + CHECKSUM_LEN)
+}
+
+/// Bytes that [`encode_with`] writes for `header` in `encoding`.
+pub fn encoded_len_with(header: &Header<'_>, encoding: WeightEncoding) -> Result<usize> {
+    header.validate()?;
+    let layout = Layout::of(header)?;
+    let h = header_len(header, encoding)?;
+    PREAMBLE_LEN
+        .checked_add(h + padding(h))
+        .and_then(|n| n.checked_add(layout.stored_len(encoding)))
+        .and_then(|n| n.checked_add(CHECKSUM_LEN))
+        .ok_or(Error::Length("payload too large"))
+}
+
+/// Writes a policy file with f32 weights into `out` and returns the number of bytes written:
+/// [`encode_with`] and [`WeightEncoding::F32`].
+pub fn encode(header: &Header<'_>, payload: &[f32], out: &mut [u8]) -> Result<usize> {
+    encode_with(header, payload, WeightEncoding::F32, out)
+}
+
+/// `f32 -> f16`, correctly rounded; `None` where the weight is too large for binary16.
+fn to_f16(w: f32) -> Option<u16> {
+    let h = half::f16::from_f32(w);
+    h.is_finite().then(|| h.to_bits())
+}
+
+/// `round(w / scale)` to the nearest integer, halves away from zero, in `-127..=127`.
+fn to_i8(w: f32, scale: f32) -> u8 {
+    if scale == 0.0 {
+        return 0;
+    }
+    let v = w / scale;
+    let r = if v >= 0.0 { v + 0.5 } else { v - 0.5 };
+    // `as` truncates toward zero and saturates.
+    (r as i32).clamp(-127, 127) as i8 as u8
+}
+
+/// The symmetric `i8` scale of a row: its largest magnitude maps to 127.
+fn row_scale(row: &[f32]) -> f32 {
+    row.iter().fold(0.0f32, |m, w| m.max(w.abs())) / 127.0
+}
+
+/// Writes `values` of one array into `out` as stored in `encoding`.
+fn write_array(
+    array: Array,
+    encoding: WeightEncoding,
+    values: &[f32],
+    out: &mut [u8],
+) -> Result<()> {
+    match (array, encoding) {
+        (Array::Plain, _) | (Array::Weights { .. }, WeightEncoding::F32) => {
+            for (dst, v) in out.chunks_exact_mut(4).zip(values) {
+                dst.copy_from_slice(&v.to_le_bytes());
+            }
+        }
+        (Array::Weights { .. }, WeightEncoding::F16) => {
+            for (dst, &v) in out.chunks_exact_mut(2).zip(values) {
+                let h = to_f16(v).ok_or(Error::Value(
+                    "a weight is too large for f16 (largest magnitude 65504)",
+                ))?;
+                dst.copy_from_slice(&h.to_le_bytes());
+            }
+        }
+        (Array::Weights { rows }, WeightEncoding::I8) => {
+            let (q, scales) = out.split_at_mut(values.len());
+            let row_len = values.len().checked_div(rows).unwrap_or(0);
+            for ((row, qs), s) in values
+                .chunks_exact(row_len.max(1))
+                .zip(q.chunks_exact_mut(row_len.max(1)))
+                .zip(scales.chunks_exact_mut(4))
+            {
+                let scale = row_scale(row);
+                for (d, &w) in qs.iter_mut().zip(row) {
+                    *d = to_i8(w, scale);
+                }
+                s.copy_from_slice(&scale.to_le_bytes());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Writes a policy file into `out` and returns the number of bytes written.
 ///
-/// `payload` holds every array in the order [`Layout::of`] gives for `header`. The same checks
-/// as [`PolicyFile::parse`] apply, so whatever this writes, the reader accepts.
-pub fn encode(header: &Header<'_>, payload: &[f32], out: &mut [u8]) -> Result<usize> {
+/// `payload` holds every array as f32 in the order [`Layout::of`] gives for `header`; the
+/// weights are stored in `encoding` (rounded to nearest for `f16`; for `i8`, each row scaled by
+/// its largest magnitude over 127 and rounded to nearest). f32 files are written as version 3,
+/// quantized ones as version 4. The same checks as [`PolicyFile::parse`] apply, so whatever
+/// this writes, the reader accepts.
+pub fn encode_with(
+    header: &Header<'_>,
+    payload: &[f32],
+    encoding: WeightEncoding,
+    out: &mut [u8],
+) -> Result<usize> {
     header.validate()?;
     let layout = Layout::of(header)?;
     if layout.len != payload.len() {
@@ -187,34 +406,49 @@ pub fn encode(header: &Header<'_>, payload: &[f32], out: &mut [u8]) -> Result<us
             "payload length differs from what the header implies",
         ));
     }
-    check_values(header, &layout, |i| payload[i])?;
-    let needed = encoded_len(header, payload.len())?;
+    if let Some(index) = payload.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite { index });
+    }
+    let needed = encoded_len_with(header, encoding)?;
     if out.len() < needed {
         return Err(Error::BufferTooSmall {
             needed,
             got: out.len(),
         });
     }
-    let h = header_len(header)?;
+    let h = header_len(header, encoding)?;
     if h > MAX_HEADER_LEN as usize {
         return Err(Error::Length("header longer than 4096 bytes"));
     }
-    let payload_floats =
-        u32::try_from(payload.len()).map_err(|_| Error::Length("payload longer than u32::MAX"))?;
+    let (version, words) = if encoding == WeightEncoding::F32 {
+        (F32_VERSION, payload.len())
+    } else {
+        (FORMAT_VERSION, layout.stored_len(encoding))
+    };
+    let words = u32::try_from(words).map_err(|_| Error::Length("payload longer than u32::MAX"))?;
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out[4..6].copy_from_slice(&version.to_le_bytes());
     out[6..8].copy_from_slice(&0u16.to_le_bytes());
     out[8..12].copy_from_slice(&(h as u32).to_le_bytes());
-    out[12..16].copy_from_slice(&payload_floats.to_le_bytes());
-    postcard::to_slice(header, &mut out[PREAMBLE_LEN..PREAMBLE_LEN + h])
-        .map_err(|_| Error::HeaderDecode)?;
+    out[12..16].copy_from_slice(&words.to_le_bytes());
+    let header_out = &mut out[PREAMBLE_LEN..PREAMBLE_LEN + h];
+    let used = postcard::to_slice(header, header_out)
+        .map_err(|_| Error::HeaderDecode)?
+        .len();
+    if encoding != WeightEncoding::F32 {
+        postcard::to_slice(&encoding, &mut header_out[used..]).map_err(|_| Error::HeaderDecode)?;
+    }
     let payload_at = PREAMBLE_LEN + h + padding(h);
     out[PREAMBLE_LEN + h..payload_at].fill(0);
-    for (dst, v) in out[payload_at..].chunks_exact_mut(4).zip(payload) {
-        dst.copy_from_slice(&v.to_le_bytes());
-    }
     let crc_at = needed - CHECKSUM_LEN;
-    let crc = crc32fast::hash(&out[..crc_at]);
+    let mut at = payload_at;
+    for (values, array) in layout.arrays() {
+        let n = array.stored_len(values.len(), encoding);
+        write_array(array, encoding, &payload[values], &mut out[at..at + n])?;
+        at += n;
+    }
+    check_values(&layout, encoding, &out[payload_at..crc_at])?;
+    let crc = CRC32.checksum(&out[..crc_at]);
     out[crc_at..needed].copy_from_slice(&crc.to_le_bytes());
     Ok(needed)
 }
@@ -222,8 +456,18 @@ pub fn encode(header: &Header<'_>, payload: &[f32], out: &mut [u8]) -> Result<us
 /// [`encode`] into a new vector.
 #[cfg(feature = "std")]
 pub fn encode_to_vec(header: &Header<'_>, payload: &[f32]) -> Result<std::vec::Vec<u8>> {
-    let mut out = std::vec![0u8; encoded_len(header, payload.len())?];
-    let n = encode(header, payload, &mut out)?;
+    encode_to_vec_with(header, payload, WeightEncoding::F32)
+}
+
+/// [`encode_with`] into a new vector.
+#[cfg(feature = "std")]
+pub fn encode_to_vec_with(
+    header: &Header<'_>,
+    payload: &[f32],
+    encoding: WeightEncoding,
+) -> Result<std::vec::Vec<u8>> {
+    let mut out = std::vec![0u8; encoded_len_with(header, encoding)?];
+    let n = encode_with(header, payload, encoding, &mut out)?;
     out.truncate(n);
     Ok(out)
 }

@@ -95,6 +95,43 @@ impl Variant {
     }
 }
 
+/// How a file stores its layers' weights (biases, normalisation and bounds are always f32).
+///
+/// Quantized weights are decoded to f32 exactly and every sum stays f32 in the runtime's fixed
+/// order, so a quantized policy is as deterministic across builds and targets as an f32 one;
+/// it acts like its f32 original only approximately.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum WeightEncoding {
+    /// IEEE binary32, 4 bytes a weight (every version).
+    #[default]
+    F32,
+    /// IEEE binary16, 2 bytes a weight (version 4), widened to f32 exactly.
+    F16,
+    /// Signed bytes with one f32 scale per output row (symmetric: `w = q * scale`,
+    /// `q` in `-127..=127`), a byte a weight (version 4).
+    I8,
+}
+
+impl WeightEncoding {
+    /// Bytes one weight takes.
+    pub const fn bytes(self) -> usize {
+        match self {
+            WeightEncoding::F32 => 4,
+            WeightEncoding::F16 => 2,
+            WeightEncoding::I8 => 1,
+        }
+    }
+
+    /// The name used on the command line and in JSON: `f32`, `f16`, `i8`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WeightEncoding::F32 => "f32",
+            WeightEncoding::F16 => "f16",
+            WeightEncoding::I8 => "i8",
+        }
+    }
+}
+
 /// A layer's elementwise non-linearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Activation {

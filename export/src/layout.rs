@@ -1,11 +1,15 @@
-//! Where each array sits in the payload. The payload is a flat run of little-endian f32s whose
-//! order follows from the header alone, so the file stores no offsets.
+//! Where each array sits in the payload. The payload is a run of arrays whose order follows
+//! from the header alone, so the file stores no offsets.
+//!
+//! A [`Layout`] counts in values: it is the payload as f32s, the order a writer hands values in
+//! and the way a version 2 or 3 file stores them. A version 4 file may store the weight arrays
+//! narrower ([`WeightEncoding`]); [`Layout::stored`] maps a value range to its bytes.
 
 use core::ops::Range;
 
-use crate::{Error, Head, Header, LayerSpec, MAX_LAYERS, Result};
+use crate::{Error, Head, Header, LayerSpec, MAX_LAYERS, Result, WeightEncoding};
 
-/// Ranges (in f32 units) of one weight set's arrays inside the payload: a dense layer, or one
+/// Ranges (in values) of one weight set's arrays inside the payload: a dense layer, or one
 /// gate of a GRU.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GateLayout {
@@ -31,7 +35,7 @@ pub enum LayerLayout {
     },
 }
 
-/// Ranges (in f32 units) of every array in the payload.
+/// Ranges (in values) of every array in the payload.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Layout {
     /// Per-entry observation mean, when the header says the observation is normalised.
@@ -44,8 +48,136 @@ pub struct Layout {
     pub action_high: Option<Range<usize>>,
     /// The layers, input to output.
     pub layers: heapless::Vec<LayerLayout, MAX_LAYERS>,
-    /// Total f32s in the payload.
+    /// Total values in the payload.
     pub len: usize,
+}
+
+impl LayerLayout {
+    /// The layer's weight sets: one for a dense layer, the gates `z`, `r`, `h` for a GRU.
+    pub fn gates(&self) -> impl Iterator<Item = &GateLayout> {
+        match self {
+            LayerLayout::Dense(g) => [Some(g), None, None],
+            LayerLayout::Gru { z, r, h } => [Some(z), Some(r), Some(h)],
+        }
+        .into_iter()
+        .flatten()
+    }
+}
+
+/// One array of the payload as stored: f32 values, or weight rows in the file's encoding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Array {
+    /// Little-endian f32s.
+    Plain,
+    /// `rows` rows of weights in the file's encoding; for `i8`, followed by `rows` f32 scales.
+    Weights {
+        /// Output rows over all control points.
+        rows: usize,
+    },
+}
+
+impl Array {
+    /// Bytes the array of `len` values takes in `encoding` (saturating: a size that does not
+    /// fit in memory never matches a real file's).
+    pub(crate) fn stored_len(self, len: usize, encoding: WeightEncoding) -> usize {
+        match self {
+            Array::Plain => len.saturating_mul(4),
+            Array::Weights { rows } => {
+                let scales = if encoding == WeightEncoding::I8 {
+                    rows
+                } else {
+                    0
+                };
+                (encoding.bytes().saturating_mul(len)).saturating_add(scales.saturating_mul(4))
+            }
+        }
+    }
+}
+
+/// Where a weight array sits in the bytes of the payload.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoredWeights {
+    /// The weights, `encoding.bytes()` each.
+    pub weights: Range<usize>,
+    /// The per-row f32 scales (empty unless the encoding is `i8`).
+    pub scales: Range<usize>,
+}
+
+impl Layout {
+    /// Every array in storage order, with its value range and kind.
+    pub(crate) fn arrays(&self) -> impl Iterator<Item = (Range<usize>, Array)> + '_ {
+        let plain = [
+            &self.observation_mean,
+            &self.observation_std,
+            &self.action_low,
+            &self.action_high,
+        ]
+        .into_iter()
+        .flatten()
+        .map(|r| (r.clone(), Array::Plain));
+        let gates = self
+            .layers
+            .iter()
+            .flat_map(LayerLayout::gates)
+            .flat_map(|g| {
+                [
+                    (g.weights.clone(), Array::Weights { rows: g.bias.len() }),
+                    (g.bias.clone(), Array::Plain),
+                ]
+            });
+        plain.chain(gates)
+    }
+
+    /// Bytes the payload takes in `encoding`.
+    pub fn stored_len(&self, encoding: WeightEncoding) -> usize {
+        self.arrays()
+            .map(|(r, a)| a.stored_len(r.len(), encoding))
+            .fold(0, usize::saturating_add)
+    }
+
+    /// The bytes of `values` in `encoding`: a part of an f32 array, or a whole weight array
+    /// (its weights only). `None` for a range that is neither.
+    pub fn stored(&self, encoding: WeightEncoding, values: &Range<usize>) -> Option<Range<usize>> {
+        if encoding == WeightEncoding::F32 {
+            return Some(values.start.checked_mul(4)?..values.end.checked_mul(4)?);
+        }
+        let mut at = 0;
+        for (r, a) in self.arrays() {
+            if r.start <= values.start && values.end <= r.end {
+                return match a {
+                    Array::Plain => {
+                        Some(at + 4 * (values.start - r.start)..at + 4 * (values.end - r.start))
+                    }
+                    Array::Weights { .. } if r == *values => {
+                        Some(at..at + encoding.bytes() * r.len())
+                    }
+                    Array::Weights { .. } => None,
+                };
+            }
+            at += a.stored_len(r.len(), encoding);
+        }
+        None
+    }
+
+    /// Where a gate's weight array and its scales sit in `encoding`.
+    pub fn stored_weights(&self, encoding: WeightEncoding, gate: &GateLayout) -> StoredWeights {
+        let weights = self.stored(encoding, &gate.weights).unwrap_or(0..0);
+        let scales = if encoding == WeightEncoding::I8 {
+            weights.end..weights.end + 4 * gate.bias.len()
+        } else {
+            weights.end..weights.end
+        };
+        StoredWeights { weights, scales }
+    }
+
+    /// Trained parameters: every weight and bias, without normalisation or action bounds.
+    pub fn parameters(&self) -> usize {
+        self.layers
+            .iter()
+            .flat_map(LayerLayout::gates)
+            .map(|g| g.weights.len() + g.bias.len())
+            .sum()
+    }
 }
 
 struct Cursor(usize);

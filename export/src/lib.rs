@@ -11,23 +11,24 @@ pub mod log;
 mod view;
 
 pub use error::{Error, Result};
+pub use file::{PolicyFile, encode, encode_with, encoded_len, encoded_len_with};
 #[cfg(feature = "std")]
-pub use file::encode_to_vec;
-pub use file::{PolicyFile, encode, encoded_len};
+pub use file::{encode_to_vec, encode_to_vec_with};
 pub use header::{
     Activation, DenseSpec, EstimatorSpec, GruSpec, Head, Header, Interpolation, LayerSpec,
-    MAX_TABLE_SAMPLES, Provenance, Variant,
+    MAX_TABLE_SAMPLES, Provenance, Variant, WeightEncoding,
 };
-pub use layout::{GateLayout, LayerLayout, Layout};
+pub use layout::{GateLayout, LayerLayout, Layout, StoredWeights};
 #[cfg(feature = "std")]
 pub use log::LogWriter;
 pub use log::{ActionKind, Log, LogHeader, LogStep, LoggedAction};
-pub use view::F32s;
+pub use view::{F32s, Weights, f16_to_f32};
 
 /// The four bytes every policy file starts with.
 pub const MAGIC: [u8; 4] = *b"PHRL";
-/// The format version this crate writes.
-pub const FORMAT_VERSION: u16 = 3;
+/// The newest format version this crate writes: version 4 stores 16- and 8-bit weights. Files
+/// with f32 weights are still written as version 3, which version 4 changed nothing in.
+pub const FORMAT_VERSION: u16 = 4;
 /// The oldest version it reads: version 3 only added the phase-table variant, so a version 2
 /// file decodes unchanged.
 pub const OLDEST_READABLE_VERSION: u16 = 2;

@@ -1,7 +1,7 @@
 //! The policy file format: round trips and every kind of rejection.
 
 use phaserl_export::{
-    Activation, DenseSpec, Error, GruSpec, Head, Header, LayerLayout, LayerSpec, Layout,
+    Activation, DenseSpec, Error, F32s, GruSpec, Head, Header, LayerLayout, LayerSpec, Layout,
     PolicyFile, Provenance, Variant, encode, encode_to_vec, encoded_len,
 };
 
@@ -81,7 +81,7 @@ fn round_trip_every_variant_and_head() {
                 assert_eq!(bytes.len(), encoded_len(&h, p.len()).unwrap());
                 let f = PolicyFile::parse(&bytes).unwrap();
                 assert_eq!(f.header(), &h);
-                assert_eq!(f.payload().iter().collect::<Vec<_>>(), p);
+                assert_eq!(F32s::new(f.payload()).iter().collect::<Vec<_>>(), p);
                 let LayerLayout::Dense(l0) = &f.layout().layers[0] else {
                     panic!("dense")
                 };
@@ -104,7 +104,9 @@ fn payload_starts_aligned() {
     let first = f32::from_le_bytes(bytes[payload_at..payload_at + 4].try_into().unwrap());
     assert_eq!(
         first,
-        PolicyFile::parse(&bytes).unwrap().payload().get(0).unwrap()
+        F32s::new(PolicyFile::parse(&bytes).unwrap().payload())
+            .get(0)
+            .unwrap()
     );
 }
 
@@ -131,7 +133,7 @@ fn rejections() {
         PolicyFile::parse(&b).unwrap_err(),
         Error::UnsupportedVersion {
             found: 9,
-            supported: 3
+            supported: 4
         }
     );
     // Version 1 (before GRU layers) is refused too; version 2 files still load.

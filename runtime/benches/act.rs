@@ -171,7 +171,6 @@ fn bench(c: &mut Criterion) {
         .network()
         .file()
         .payload()
-        .as_bytes()
         .chunks_exact(8)
         .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
         .collect();

@@ -68,6 +68,10 @@ pub enum Error {
         /// The head the caller asked for.
         wanted: &'static str,
     },
+    /// The file stores its weights in an encoding this build leaves out (the runtime's `f32`,
+    /// `f16` and `i8` features).
+    #[error("this runtime was built without {0}-weight support")]
+    Encoding(&'static str),
 }
 
 /// This crate's result type.

@@ -3,6 +3,9 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+#[cfg(not(any(feature = "f32", feature = "f16", feature = "i8")))]
+compile_error!("the runtime serves no weights: enable at least one of the features f32, f16, i8");
+
 mod error;
 pub mod estimator;
 mod gru;

@@ -123,6 +123,10 @@ pub struct Network<'a> {
 impl<'a> Network<'a> {
     /// The network a checked policy file describes.
     pub fn new(file: PolicyFile<'a>) -> Result<Self> {
+        let encoding = file.encoding();
+        if !crate::layers::serves(encoding) {
+            return Err(Error::Encoding(encoding.name()));
+        }
         let phase = PhaseMixer::of(file.header().variant)?;
         Ok(Network { file, phase })
     }
@@ -172,7 +176,7 @@ impl<'a> Network<'a> {
         activation: Activation,
     ) -> DenseWeights<'a> {
         DenseWeights {
-            weights: self.file.array(&g.weights),
+            weights: self.file.weights(g),
             bias: self.file.array(&g.bias),
             inputs,
             outputs,

@@ -24,5 +24,24 @@ $B init --arch 11,64,64,3 --variant phase --head actor --seed 3 --estimator 0,5,
 OBS=$(awk 'BEGIN { for (t = 0; t < 100; t++) { printf "%s", (t ? ";" : ""); for (i = 0; i < 11; i++) printf "%s%.6f", (i ? "," : ""), sin(0.37 * t + i) } }')
 $B act $D/actor_phase.phrl --obs "$OBS" --record $D/actor_phase.log > /dev/null
 
+# The same policies with 16- and 8-bit weights (format version 4), each with its own log: the
+# quantized kernels' bits are as much a contract as the f32 ones'.
+for w in f16 i8; do
+  $B export $D/actor_phase.phrl --weights $w --out $D/actor_phase_$w.phrl
+  $B act $D/actor_phase_$w.phrl --obs "$OBS" --record $D/actor_phase_$w.log > /dev/null
+done
+$B export $D/q_phase.phrl --weights i8 --out $D/q_phase_i8.phrl
+$B eval $D/q_phase_i8.phrl --env freeway --setting 8:8,pi:0 --start 5,0 --episodes 5 --record $D/q_phase_i8.log
+$B export $D/drqn_phase.phrl --weights f16 --out $D/drqn_phase_f16.phrl
+$B eval $D/drqn_phase_f16.phrl --env wind --p-wind 0.6 --start 5,0 --episodes 5 --record $D/drqn_phase_f16.log
+
+# A trained Hopper Phase-DDPG actor (Table 3's phase L cell, seed 3, 200,000 steps, with its
+# phase estimator) in i8, and the first 40 steps of its own greedy rollout. Set HOPPER to that
+# run's f32 policy.phrl (phaserl reproduce table3 makes it); skipped without it.
+if [ -n "${HOPPER:-}" ]; then
+  $B export "$HOPPER" --weights i8 --out $D/hopper_phase_i8.phrl
+  $B eval $D/hopper_phase_i8.phrl --env hopper-v5 --episodes 1 --seed 54321 --record $D/hopper_phase_i8.log --record-steps 40
+fi
+
 rm -r "$T"
 ls -l $D

@@ -4,9 +4,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use phaserl_export::{
-    Activation, F32s, Head, LayerLayout, LayerSpec, PolicyFile, Provenance, Variant,
-};
+use phaserl_export::{Activation, Head, LayerLayout, LayerSpec, PolicyFile, Provenance, Variant};
 use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -107,16 +105,30 @@ enum InterpArg {
     Linear,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum WeightsArg {
+    /// IEEE binary32, 4 bytes a weight.
+    F32,
+    /// IEEE binary16, 2 bytes a weight.
+    F16,
+    /// A signed byte a weight, with one f32 scale per output row.
+    I8,
+}
+
 #[derive(clap::Args, Debug)]
 struct ExportArgs {
-    /// The `phase` policy file.
+    /// The policy file (a `phase` policy for `--table`).
     policy: PathBuf,
-    /// Weight sets to sample around the cycle.
-    #[arg(long, value_name = "N")]
-    table: usize,
+    /// Weight sets to sample around the cycle: a precomputed phase table.
+    #[arg(long, value_name = "N", required_unless_present = "weights")]
+    table: Option<usize>,
     /// How a phase between samples is served.
-    #[arg(long, value_enum, default_value = "linear")]
+    #[arg(long, value_enum, default_value = "linear", requires = "table")]
     interp: InterpArg,
+    /// How to store the weights (default: as the input does). f16 and i8 files are format
+    /// version 4.
+    #[arg(long, value_enum)]
+    weights: Option<WeightsArg>,
     /// Where to write the table policy (atomically).
     #[arg(long)]
     out: PathBuf,
@@ -557,6 +569,9 @@ struct EvalArgs {
     /// Record every step (observation, phase, outputs, action) into this episode log.
     #[arg(long, value_name = "LOG")]
     record: Option<PathBuf>,
+    /// Record only the first N steps (a prefix of the evaluation, short enough for a device).
+    #[arg(long, value_name = "N", requires = "record", value_parser = clap::value_parser!(u64).range(1..))]
+    record_steps: Option<u64>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -843,6 +858,8 @@ struct ProvenanceJson<'a> {
 #[derive(Serialize)]
 struct InspectJson<'a> {
     format_version: u16,
+    /// How the weights are stored: `f32`, `f16` or `i8` (`i8` weights are shown decoded).
+    weights: &'static str,
     variant: &'static str,
     k: usize,
     head: &'static str,
@@ -864,9 +881,8 @@ fn head_name(h: Head) -> &'static str {
     }
 }
 
-fn rows(v: F32s<'_>, width: usize) -> Vec<Vec<f32>> {
-    v.iter()
-        .collect::<Vec<_>>()
+fn rows(v: impl Iterator<Item = f32>, width: usize) -> Vec<Vec<f32>> {
+    v.collect::<Vec<_>>()
         .chunks(width.max(1))
         .map(<[f32]>::to_vec)
         .collect()
@@ -913,7 +929,11 @@ fn inspect(a: InspectArgs) -> Result<()> {
             )
             .collect();
         outln!("  layers {}", widths.join(" -> "));
-        outln!("  parameters {}", file.layout().len);
+        outln!(
+            "  parameters {}, weights stored as {}",
+            file.layout().parameters(),
+            file.encoding().name()
+        );
         if let Some(e) = &h.estimator {
             outln!(
                 "  phase estimator: height obs[{}], velocity obs[{}], {} phases, thresholds {} .. {}",
@@ -943,7 +963,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
         .map(|(spec, l)| {
             let (inputs, outputs) = (spec.inputs(), spec.outputs());
             let weights = |g: &phaserl_export::GateLayout, cols: usize| -> Weights {
-                rows(file.array(&g.weights), outputs * cols)
+                rows(file.weights(g).iter(), outputs * cols)
                     .into_iter()
                     .map(|cp| cp.chunks(cols).map(<[f32]>::to_vec).collect())
                     .collect()
@@ -957,9 +977,9 @@ fn inspect(a: InspectArgs) -> Result<()> {
                         wz: weights(z, cols),
                         wr: weights(r, cols),
                         wh: weights(h, cols),
-                        bz: rows(file.array(&z.bias), outputs),
-                        br: rows(file.array(&r.bias), outputs),
-                        bh: rows(file.array(&h.bias), outputs),
+                        bz: rows(file.array(&z.bias).iter(), outputs),
+                        br: rows(file.array(&r.bias).iter(), outputs),
+                        bh: rows(file.array(&h.bias).iter(), outputs),
                     }
                 }
                 (_, LayerLayout::Dense(g) | LayerLayout::Gru { z: g, .. }) => LayerJson::Dense {
@@ -967,7 +987,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
                     out: outputs as u32,
                     activation: layer_name(spec),
                     weights: weights(g, inputs),
-                    bias: rows(file.array(&g.bias), outputs),
+                    bias: rows(file.array(&g.bias).iter(), outputs),
                 },
             }
         })
@@ -977,6 +997,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
     };
     let out = InspectJson {
         format_version: file.version(),
+        weights: file.encoding().name(),
         variant: h.variant.name(),
         k,
         head: head_name(h.head),
@@ -1474,7 +1495,13 @@ fn eval(a: EvalArgs) -> Result<()> {
     });
     let mut env = spec.build(start, a.seed, frames)?;
     let mut log = match (&a.record, &policy) {
-        (Some(_), Some(p)) => Some(crate::replay_log::Recorder::new(p, &spec.name(), a.seed)?),
+        (Some(_), Some(p)) => {
+            let recorder = crate::replay_log::Recorder::new(p, &spec.name(), a.seed)?;
+            let limit = a
+                .record_steps
+                .map_or(usize::MAX, |n| usize::try_from(n).unwrap_or(usize::MAX));
+            Some(recorder.with_limit(limit))
+        }
         (Some(_), None) => {
             return Err(Error::Usage(
                 "--record needs a policy file (a random policy has nothing to replay)".into(),
@@ -1588,24 +1615,38 @@ fn replay(a: ReplayArgs) -> Result<()> {
 }
 
 fn export(a: ExportArgs) -> Result<()> {
-    use phaserl_export::Interpolation;
-    let bytes = policy_file::read(&a.policy)?;
+    use phaserl_export::{Interpolation, WeightEncoding};
+    let mut bytes = policy_file::read(&a.policy)?;
     let interpolation = match a.interp {
         InterpArg::Nearest => Interpolation::Nearest,
         InterpArg::Linear => Interpolation::Linear,
     };
-    let table = crate::phase_table::tabulate(&bytes, a.table, interpolation)?;
-    policy_file::write_atomic(&a.out, &table)?;
+    if let Some(samples) = a.table {
+        bytes = crate::phase_table::tabulate(&bytes, samples, interpolation)?;
+    }
+    if let Some(w) = a.weights {
+        let encoding = match w {
+            WeightsArg::F32 => WeightEncoding::F32,
+            WeightsArg::F16 => WeightEncoding::F16,
+            WeightsArg::I8 => WeightEncoding::I8,
+        };
+        bytes = policy_file::reencode(&bytes, encoding)?;
+    }
+    let file = PolicyFile::parse(&bytes)?;
+    policy_file::write_atomic(&a.out, &bytes)?;
     outln!(
-        "wrote {} ({} bytes: {} weight sets, {})",
+        "wrote {} ({} bytes: {}, {} weight set{}, weights {}, format version {})",
         a.out.display(),
-        table.len(),
-        a.table,
-        Variant::Table {
-            samples: a.table as u16,
-            interpolation
-        }
-        .name()
+        bytes.len(),
+        file.header().variant.name(),
+        file.header().variant.control_points(),
+        if file.header().variant.control_points() == 1 {
+            ""
+        } else {
+            "s"
+        },
+        file.encoding().name(),
+        file.version()
     );
     Ok(())
 }
@@ -1638,6 +1679,13 @@ fn footprint(a: FootprintArgs) -> Result<()> {
         "  stack  {:>9} bytes  (deepest use by one step, measured by stack painting on this build: {})",
         f.stack_bytes,
         std::env::consts::ARCH
+    );
+    outln!(
+        "  All three are measured on this host ({}), weights stored as {}. For a Cortex-M core \
+         (flash with the runtime's code, stack and instructions on the emulated core), see the \
+         README's firmware table and firmware/budgets.sh.",
+        f.measured_on,
+        f.weights
     );
     Ok(())
 }

@@ -28,6 +28,11 @@ pub struct Footprint {
     pub ram_bytes: usize,
     /// Deepest stack one `step` reached, measured on this machine's build by stack painting.
     pub stack_bytes: usize,
+    /// Where every figure above was measured: this host's architecture. On-target figures for
+    /// Cortex-M come from `firmware/budgets.sh` (the README's firmware table).
+    pub measured_on: &'static str,
+    /// How the weights are stored (`f32`, `f16`, `i8`).
+    pub weights: &'static str,
 }
 
 /// The size of a region painted below the measuring frame; deeper use is reported as an error.
@@ -105,12 +110,14 @@ pub fn of(bytes: &[u8]) -> Result<Footprint> {
     };
     Ok(Footprint {
         flash_bytes: bytes.len(),
-        payload_bytes: 4 * net.file().payload().len(),
+        payload_bytes: net.file().payload().len(),
         workspace_values,
         workspace_bytes,
         recurrent_state_bytes,
         estimator_state_bytes,
         ram_bytes: workspace_bytes + recurrent_state_bytes + estimator_state_bytes,
         stack_bytes: stack_depth(bytes)?,
+        measured_on: std::env::consts::ARCH,
+        weights: net.file().encoding().name(),
     })
 }

@@ -4,7 +4,7 @@
 //! between two. The coefficients are the runtime's, at the runtime's sample phases.
 
 use phaserl_export::{
-    F32s, GateLayout, Interpolation, LayerLayout, Layout, PolicyFile, Variant, encode_to_vec,
+    GateLayout, Interpolation, LayerLayout, Layout, PolicyFile, Variant, encode_to_vec_with,
 };
 use phaserl_runtime::{ControlPoints, PhaseFunction, PhaseTable};
 
@@ -13,15 +13,15 @@ use crate::{Error, Result};
 /// One gate's `N` sets from its `k` control sets: each entry of set `s` is the spline at
 /// sample phase `s`, mixed in f64 and rounded once.
 fn tabulate_gate(
-    old: &PolicyFile<'_>,
+    old: &[f32],
+    k: usize,
     from: &GateLayout,
     coefficients: &[ControlPoints],
     out: &mut [f32],
     to: &GateLayout,
 ) {
     for (old_range, new_range) in [(&from.weights, &to.weights), (&from.bias, &to.bias)] {
-        let src: F32s<'_> = old.array(old_range);
-        let k = old.header().variant.control_points();
+        let src = &old[old_range.clone()];
         let set = src.len() / k;
         let dst = &mut out[new_range.clone()];
         for (s, cps) in coefficients.iter().enumerate() {
@@ -31,7 +31,8 @@ fn tabulate_gate(
                     .iter()
                     .zip(cps.weights)
                     .map(|(&i, c)| {
-                        f64::from(c) * f64::from(src.get(usize::from(i) * set + e).unwrap_or(0.0))
+                        f64::from(c)
+                            * f64::from(src.get(usize::from(i) * set + e).copied().unwrap_or(0.0))
                     })
                     .sum();
                 dst[s * set + e] = v as f32;
@@ -41,7 +42,8 @@ fn tabulate_gate(
 }
 
 /// The bytes of `policy` (a `phase` policy) as a table of `samples` sets served by
-/// `interpolation`. Normalisation, bounds, estimator and provenance carry over.
+/// `interpolation`. Normalisation, bounds, estimator, provenance and the weights' encoding carry
+/// over (quantized weights are tabulated from their decoded values, then quantized again).
 pub fn tabulate(policy: &[u8], samples: usize, interpolation: Interpolation) -> Result<Vec<u8>> {
     let old = PolicyFile::parse(policy)?;
     let Variant::Functioned { control_points } = old.header().variant else {
@@ -63,6 +65,8 @@ pub fn tabulate(policy: &[u8], samples: usize, interpolation: Interpolation) -> 
     let layout = Layout::of(&header)?;
     let mut payload = vec![0.0f32; layout.len];
     let old_layout = old.layout();
+    let values: Vec<f32> = old.values().collect();
+    let k = usize::from(control_points);
     for (from, to) in [
         (&old_layout.observation_mean, &layout.observation_mean),
         (&old_layout.observation_std, &layout.observation_std),
@@ -70,15 +74,13 @@ pub fn tabulate(policy: &[u8], samples: usize, interpolation: Interpolation) -> 
         (&old_layout.action_high, &layout.action_high),
     ] {
         if let (Some(from), Some(to)) = (from, to) {
-            for (d, v) in payload[to.clone()].iter_mut().zip(old.array(from).iter()) {
-                *d = v;
-            }
+            payload[to.clone()].copy_from_slice(&values[from.clone()]);
         }
     }
     for (from, to) in old_layout.layers.iter().zip(&layout.layers) {
         match (from, to) {
             (LayerLayout::Dense(f), LayerLayout::Dense(t)) => {
-                tabulate_gate(&old, f, &coefficients, &mut payload, t);
+                tabulate_gate(&values, k, f, &coefficients, &mut payload, t);
             }
             (
                 LayerLayout::Gru { z, r, h },
@@ -89,11 +91,11 @@ pub fn tabulate(policy: &[u8], samples: usize, interpolation: Interpolation) -> 
                 },
             ) => {
                 for (f, t) in [(z, tz), (r, tr), (h, th)] {
-                    tabulate_gate(&old, f, &coefficients, &mut payload, t);
+                    tabulate_gate(&values, k, f, &coefficients, &mut payload, t);
                 }
             }
             _ => return Err(Error::Usage("layer kinds differ".into())),
         }
     }
-    Ok(encode_to_vec(&header, &payload)?)
+    Ok(encode_to_vec_with(&header, &payload, old.encoding())?)
 }

@@ -3,7 +3,9 @@
 use std::io::Write;
 use std::path::Path;
 
-use phaserl_export::{DenseSpec, EstimatorSpec, GruSpec, Head, Header, LayerSpec, Provenance};
+use phaserl_export::{
+    DenseSpec, EstimatorSpec, GruSpec, Head, Header, LayerSpec, Provenance, WeightEncoding,
+};
 
 use crate::nn::{DenseShape, Mlp, ObsNorm, RecurrentNet};
 use crate::{Error, Result};
@@ -117,6 +119,19 @@ fn encode_network(net: &Network<'_>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
     }
     payload.extend_from_slice(net.params);
     Ok(phaserl_export::encode_to_vec(&header, &payload)?)
+}
+
+/// The policy in `bytes` with its weights stored in `encoding` (see
+/// [`phaserl_export::encode_with`]); everything else carries over unchanged. Re-encoding an
+/// already quantized file starts from its decoded weights.
+pub fn reencode(bytes: &[u8], encoding: WeightEncoding) -> Result<Vec<u8>> {
+    let file = phaserl_export::PolicyFile::parse(bytes)?;
+    let values: Vec<f32> = file.values().collect();
+    Ok(phaserl_export::encode_to_vec_with(
+        file.header(),
+        &values,
+        encoding,
+    )?)
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed to disk,

@@ -12,6 +12,7 @@ use crate::{Error, Result};
 pub struct Recorder {
     writer: LogWriter,
     steps: usize,
+    limit: usize,
 }
 
 impl Recorder {
@@ -34,7 +35,17 @@ impl Recorder {
             output_dim: dim(net.output_dim())?,
             action,
         })?;
-        Ok(Recorder { writer, steps: 0 })
+        Ok(Recorder {
+            writer,
+            steps: 0,
+            limit: usize::MAX,
+        })
+    }
+
+    /// Records only the first `limit` steps (the log is then a prefix of the run, short
+    /// enough for a device's flash); later steps are dropped.
+    pub fn with_limit(self, limit: usize) -> Self {
+        Recorder { limit, ..self }
     }
 
     /// Records one step: the inputs the policy got and its decision. `reset` marks an
@@ -46,6 +57,9 @@ impl Recorder {
         phase: f32,
         decision: &Decision<'_>,
     ) -> Result<()> {
+        if self.steps >= self.limit {
+            return Ok(());
+        }
         let (obs, outputs) = (f32_bytes(obs), f32_bytes(decision.outputs));
         let continuous;
         let action = match decision.action {

@@ -967,3 +967,103 @@ fn huge_episode_counts_reserve_nothing_up_front() {
         );
     }
 }
+
+/// `export --weights f16|i8`: a version 4 file half or about a quarter the size, that inspect
+/// names, footprint measures, act and eval run through the runtime, that records a log (a
+/// prefix with `--record-steps`) which replays bit for bit; `bench --what quantization` compares
+/// the encodings on a log of the f32 policy; without `--table` or `--weights` export refuses.
+#[test]
+fn quantized_exports_act_replay_and_are_measured() {
+    let p = tmp("quant-f32.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init", "--arch", "30,16,5", "--seed", "2", "--out", ps,
+    ]));
+    let f32_len = std::fs::metadata(&p).unwrap().len();
+    let log = tmp("quant-f32.log");
+    ok(&phaserl(&[
+        "eval",
+        ps,
+        "--env",
+        "freeway",
+        "--setting",
+        "8:8,pi:0",
+        "--episodes",
+        "3",
+        "--record",
+        log.to_str().unwrap(),
+    ]));
+    for (w, at_most) in [("f16", 0.6), ("i8", 0.4)] {
+        let q = tmp(&format!("quant-{w}.phrl"));
+        let qs = q.to_str().unwrap();
+        let said = ok(&phaserl(&["export", ps, "--weights", w, "--out", qs]));
+        assert!(
+            said.contains(&format!("weights {w}, format version 4")),
+            "{said}"
+        );
+        let len = std::fs::metadata(&q).unwrap().len();
+        assert!(
+            (len as f64) < at_most * f32_len as f64,
+            "{w}: {len} of {f32_len}"
+        );
+        let j: serde_json::Value =
+            serde_json::from_str(&ok(&phaserl(&["inspect", qs, "--json"]))).unwrap();
+        assert_eq!(j["weights"], w);
+        assert_eq!(j["format_version"], 4);
+        assert!(ok(&phaserl(&["inspect", qs])).contains(&format!("weights stored as {w}")));
+        let f: serde_json::Value =
+            serde_json::from_str(&ok(&phaserl(&["footprint", qs, "--json"]))).unwrap();
+        assert_eq!(f["weights"], w);
+        assert_eq!(f["flash_bytes"].as_u64().unwrap(), len);
+        let ql = tmp(&format!("quant-{w}.log"));
+        let qls = ql.to_str().unwrap();
+        ok(&phaserl(&[
+            "eval",
+            qs,
+            "--env",
+            "freeway",
+            "--setting",
+            "8:8,pi:0",
+            "--episodes",
+            "3",
+            "--record",
+            qls,
+            "--record-steps",
+            "7",
+        ]));
+        let replayed: serde_json::Value =
+            serde_json::from_str(&ok(&phaserl(&["replay", qls, "--policy", qs, "--json"])))
+                .unwrap();
+        assert_eq!(replayed["matched"], 7, "{replayed}");
+    }
+    let rows = ok(&phaserl(&[
+        "bench",
+        "--what",
+        "quantization",
+        "--policy",
+        ps,
+        "--log",
+        log.to_str().unwrap(),
+        "--rounds",
+        "1",
+        "--json",
+    ]));
+    let rows: Vec<serde_json::Value> = rows
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 3);
+    assert_eq!(rows[0]["weights"], "f32");
+    assert_eq!(rows[0]["max_output_error"], 0.0);
+    assert_eq!(rows[0]["greedy_agreement"], 1.0);
+    for r in &rows[1..] {
+        let e = r["max_output_error"].as_f64().unwrap();
+        assert!(e > 0.0 && e < 0.5, "{r}");
+        assert!(r["greedy_agreement"].as_f64().unwrap() > 0.5, "{r}");
+    }
+    let err = fails_cleanly(&phaserl(&["export", ps, "--out", ps]));
+    assert!(
+        err.contains("--table") || err.contains("--weights"),
+        "{err}"
+    );
+}

@@ -13,6 +13,8 @@ use crate::algos::replay::Batch;
 use crate::nn::{gemm_flops, pair, par_from_threads, record_gemms, replay_gemms};
 use crate::{Error, Result};
 
+mod quantization;
+
 /// What `phaserl bench` measures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum BenchWhat {
@@ -28,6 +30,9 @@ pub enum BenchWhat {
     /// DDPG and TD3 training on hopper-v5 (or --env walker2d-v5): environment steps per
     /// second with learning, every variant, after the 1,000 random warm-up steps.
     DdpgTrain,
+    /// f16 and i8 weights against f32 on a trained policy (--policy) over the steps of a log it
+    /// recorded (--log): bytes, time per action, output and action errors, greedy agreement.
+    Quantization,
 }
 
 /// Flags of `phaserl bench`.
@@ -65,6 +70,12 @@ pub struct BenchArgs {
     /// all), so one row can be timed between a peer's runs.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
+    /// quantization: the trained f32 policy.
+    #[arg(long)]
+    policy: Option<std::path::PathBuf>,
+    /// quantization: an episode log the policy recorded (`eval --record`).
+    #[arg(long)]
+    log: Option<std::path::PathBuf>,
     /// Print one JSON line per measurement instead of a table.
     #[arg(long)]
     json: bool,
@@ -376,7 +387,7 @@ fn phase_tables(a: &BenchArgs) -> Result<()> {
         )?;
         let row = TableRow {
             policy: name.clone(),
-            weight_bytes: 4 * p.network().file().payload().len(),
+            weight_bytes: p.network().file().payload().len(),
             file_bytes: bytes.len(),
             us_per_action: 1e6 / rate,
             max_action_error: max_err,
@@ -493,6 +504,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         BenchWhat::DrqnTrain => return q_train(&a, true),
         BenchWhat::PhaseTable => return phase_tables(&a),
         BenchWhat::DdpgTrain => return actor_critic_train(&a),
+        BenchWhat::Quantization => return quantization::run(&a),
         BenchWhat::Update => {}
     }
     if a.batch.contains(&0) || a.threads.contains(&0) || a.updates == 0 {

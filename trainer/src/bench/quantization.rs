@@ -1,0 +1,196 @@
+//! What 16- and 8-bit weights cost a trained policy: each encoding against the f32 file on the
+//! observations and phases of an episode log the f32 policy recorded (real rollouts), through
+//! the runtime: bytes, time per action, and how far outputs and actions move.
+
+use phaserl_export::{Log, WeightEncoding};
+use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
+use serde::Serialize;
+
+use super::{BenchArgs, emit, median_rate};
+use crate::policy_file;
+use crate::{Error, Result};
+
+/// One logged step's inputs.
+struct Input {
+    reset: bool,
+    obs: Vec<f32>,
+    phase: f32,
+}
+
+/// What a policy answered at one step.
+struct Answer {
+    outputs: Vec<f32>,
+    action: std::result::Result<Vec<f32>, usize>,
+}
+
+/// Runs `bytes` over every input in order (zeroing a recurrent state where the log did).
+fn answers(bytes: &[u8], inputs: &[Input]) -> Result<Vec<Answer>> {
+    let policy = Policy::from_bytes(bytes)?;
+    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+    let mut state = vec![0.0f32; policy.network().state_len()];
+    inputs
+        .iter()
+        .map(|i| {
+            if i.reset {
+                state.fill(0.0);
+            }
+            let mut ws = SliceWorkspace::new(&mut memory);
+            let d = policy.step_with(&mut ws, &mut state, Observation::Values(&i.obs), i.phase)?;
+            Ok(Answer {
+                outputs: d.outputs.to_vec(),
+                action: match d.action {
+                    Action::Continuous(a) => Ok(a.to_vec()),
+                    Action::Discrete(k) => Err(k),
+                },
+            })
+        })
+        .collect()
+}
+
+#[derive(Serialize)]
+struct Row {
+    weights: &'static str,
+    file_bytes: usize,
+    weight_bytes: usize,
+    us_per_action: f64,
+    steps: usize,
+    max_output_error: f32,
+    mean_output_error: f64,
+    /// Continuous actions only.
+    max_action_error: Option<f32>,
+    mean_action_error: Option<f64>,
+    /// Q policies only: the share of steps whose greedy action is the f32 policy's.
+    greedy_agreement: Option<f64>,
+}
+
+/// Largest and mean absolute difference over paired values.
+fn errors<'a>(pairs: impl Iterator<Item = (&'a f32, &'a f32)>) -> (f32, f64) {
+    let (mut max, mut sum, mut n) = (0.0f32, 0.0f64, 0usize);
+    for (a, b) in pairs {
+        let e = (a - b).abs();
+        max = max.max(e);
+        sum += f64::from(e);
+        n += 1;
+    }
+    (max, sum / n.max(1) as f64)
+}
+
+/// `phaserl bench --what quantization --policy P.phrl --log L.log`.
+pub(super) fn run(a: &BenchArgs) -> Result<()> {
+    let (Some(policy), Some(log_path)) = (&a.policy, &a.log) else {
+        return Err(Error::Usage(
+            "--what quantization needs --policy P.phrl (f32) and --log L.log (recorded by that policy)"
+                .into(),
+        ));
+    };
+    let reference = policy_file::read(policy)?;
+    let log_bytes = policy_file::read(log_path)?;
+    let log = Log::parse(&log_bytes)?;
+    let inputs = log
+        .steps()
+        .map(|s| {
+            let s = s?;
+            Ok(Input {
+                reset: s.reset,
+                obs: s.observation().iter().collect(),
+                phase: s.phase(),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if inputs.is_empty() {
+        return Err(Error::Usage(format!("{} has no steps", log_path.display())));
+    }
+    let base = answers(&reference, &inputs)?;
+    if !a.json {
+        crate::cli::outln!(
+            "Quantized weights of {} on the {} steps of {}, {} timing rounds of 1000 actions",
+            policy.display(),
+            inputs.len(),
+            log_path.display(),
+            a.rounds
+        );
+        crate::cli::outln!(
+            "| weights | file bytes | weight bytes | us per action | largest / mean output error | largest / mean action error | greedy agreement |"
+        );
+        crate::cli::outln!("|---|---:|---:|---:|---:|---:|---:|");
+    }
+    for encoding in [WeightEncoding::F32, WeightEncoding::F16, WeightEncoding::I8] {
+        let bytes = policy_file::reencode(&reference, encoding)?;
+        let got = answers(&bytes, &inputs)?;
+        let (max_output_error, mean_output_error) = errors(
+            got.iter()
+                .zip(&base)
+                .flat_map(|(g, b)| g.outputs.iter().zip(&b.outputs)),
+        );
+        let continuous: Vec<(&Vec<f32>, &Vec<f32>)> = got
+            .iter()
+            .zip(&base)
+            .filter_map(|(g, b)| g.action.as_ref().ok().zip(b.action.as_ref().ok()))
+            .collect();
+        let (max_action_error, mean_action_error) = if continuous.is_empty() {
+            (None, None)
+        } else {
+            let (m, mean) = errors(continuous.iter().flat_map(|(g, b)| g.iter().zip(b.iter())));
+            (Some(m), Some(mean))
+        };
+        let discrete: Vec<bool> = got
+            .iter()
+            .zip(&base)
+            .filter_map(|(g, b)| match (&g.action, &b.action) {
+                (Err(x), Err(y)) => Some(x == y),
+                _ => None,
+            })
+            .collect();
+        let greedy_agreement = (!discrete.is_empty())
+            .then(|| discrete.iter().filter(|&&x| x).count() as f64 / discrete.len() as f64);
+        let p = Policy::from_bytes(&bytes)?;
+        let mut memory = vec![0.0f32; 2 * p.network().required_capacity()];
+        let mut state = vec![0.0f32; p.network().state_len()];
+        let mut i = 0;
+        let rate = median_rate(
+            a.rounds,
+            1000,
+            || Ok(()),
+            |_| {
+                let input = &inputs[i % inputs.len()];
+                i += 1;
+                let mut ws = SliceWorkspace::new(&mut memory);
+                let obs = Observation::Values(&input.obs);
+                let d = p.step_with(&mut ws, &mut state, obs, input.phase)?;
+                std::hint::black_box(d.outputs[0]);
+                Ok(())
+            },
+        )?;
+        let row = Row {
+            weights: encoding.name(),
+            file_bytes: bytes.len(),
+            weight_bytes: p.network().file().payload().len(),
+            us_per_action: 1e6 / rate,
+            steps: inputs.len(),
+            max_output_error,
+            mean_output_error,
+            max_action_error,
+            mean_action_error,
+            greedy_agreement,
+        };
+        emit(a.json, &row, || {
+            let pair = |m: Option<f32>, mean: Option<f64>| match (m, mean) {
+                (Some(m), Some(mean)) => format!("{m:.2e} / {mean:.2e}"),
+                _ => "-".into(),
+            };
+            crate::cli::outln!(
+                "| {} | {} | {} | {:.2} | {:.2e} / {:.2e} | {} | {} |",
+                row.weights,
+                row.file_bytes,
+                row.weight_bytes,
+                row.us_per_action,
+                row.max_output_error,
+                row.mean_output_error,
+                pair(row.max_action_error, row.mean_action_error),
+                row.greedy_agreement
+                    .map_or("-".into(), |g| format!("{:.2}%", 100.0 * g))
+            );
+        })?;
+    }
+    Ok(())
+}
