@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use phaserl::export::{Head, Variant};
+use phaserl::export::{Head, Variant, WeightEncoding};
 use phaserl::runtime::{Error, Policy, RecurrentState, Workspace};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
@@ -37,6 +37,21 @@ fn seeds() -> &'static Vec<Vec<u8>> {
                 .1,
                 12,
                 phaserl::export::Interpolation::Linear,
+            )
+            .unwrap(),
+            // Version 4: f16 and i8 weights, so mutations reach the encoded arrays and scales.
+            phaserl_trainer::policy_file::reencode(&recurrent_policy(), WeightEncoding::F16)
+                .unwrap(),
+            phaserl_trainer::policy_file::reencode(
+                &random_policy(
+                    Variant::Functioned { control_points: 4 },
+                    &[5, 9, 2],
+                    Head::Actor,
+                    true,
+                    5,
+                )
+                .1,
+                WeightEncoding::I8,
             )
             .unwrap(),
         ]
@@ -178,10 +193,13 @@ fn mutated_and_random_bytes_never_panic() {
     });
     runner
         .run(&proptest::collection::vec(any::<u8>(), 0..300), |mut b| {
-            // Half of the random strings get a valid preamble, so parsing goes past the magic.
+            // Half of the random strings get a valid preamble (a version this reader reads: 2,
+            // 3 or 4, and zero flags), so parsing goes past the magic and the version.
             if b.len() > 8 && b[0] & 1 == 0 {
+                let version = 2 + u16::from(b[1] % 3);
                 b[..4].copy_from_slice(b"PHRL");
-                b[4..8].copy_from_slice(&[1, 0, 0, 0]);
+                b[4..6].copy_from_slice(&version.to_le_bytes());
+                b[6..8].copy_from_slice(&[0, 0]);
             }
             let b = with_crc(b);
             exercise(&b);
@@ -286,4 +304,25 @@ fn too_wide_for_the_workspace_is_a_capacity_error() {
         p.act(&mut ws, &[0.0; 4], 0.0),
         Err(Error::Capacity { .. })
     ));
+}
+
+/// The reader promises version 2 files (dense and GRU layers, no tables, f32 weights): a file
+/// written today without a table, relabelled version 2, loads and acts the same.
+#[test]
+fn a_version_2_file_loads() {
+    let v3 = &seeds()[0];
+    assert_eq!(u16::from_le_bytes([v3[4], v3[5]]), 3);
+    let mut v2 = v3.clone();
+    v2[4..6].copy_from_slice(&2u16.to_le_bytes());
+    let v2 = with_crc(v2);
+    let ws = Workspace::<64>::new();
+    let p = Policy::load(&v2, &ws).unwrap();
+    assert_eq!(p.network().file().version(), 2);
+    let q = Policy::load(v3, &ws).unwrap();
+    let obs = [0.25f32, -1.0, 0.5, 2.0, 0.0, 1.0];
+    let (mut a, mut b) = (Workspace::<64>::new(), Workspace::<64>::new());
+    assert_eq!(
+        p.act(&mut a, &obs, 1.0).unwrap().outputs,
+        q.act(&mut b, &obs, 1.0).unwrap().outputs
+    );
 }

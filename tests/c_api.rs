@@ -108,8 +108,9 @@ fn the_c_example_acts_like_rust_and_names_every_failure() {
         let expected = rust_lines(&bytes);
         assert_eq!(lines[1..41], expected[..], "{name}: C and Rust differ");
         assert_eq!(
-            lines[41..44],
+            lines[41..45],
             [
+                "short output buffer: PHASERL_BUFFER_TOO_SMALL",
                 "nan observation: PHASERL_NON_FINITE_OBSERVATION",
                 "short observation: PHASERL_OBSERVATION_LENGTH",
                 "corrupted policy: PHASERL_FILE_CHECKSUM",
@@ -121,12 +122,12 @@ fn the_c_example_acts_like_rust_and_names_every_failure() {
             .steps()
             .count();
         assert_eq!(
-            lines[44],
+            lines[45],
             format!("replay: PHASERL_OK, {steps} steps matched"),
             "{name}"
         );
         assert_eq!(
-            lines[45],
+            lines[46],
             format!(
                 "replay of a flipped log: PHASERL_REPLAY_MISMATCH at step {}",
                 steps - 1

@@ -13,7 +13,7 @@
 use core::ffi::{c_char, c_int};
 use core::mem::{align_of, size_of};
 
-use phaserl_export::Log;
+use phaserl_export::{Head, Log};
 use phaserl_runtime::{Action, Error, Observation, PhaseEstimator, Policy, SliceWorkspace, replay};
 
 /// Status codes; the values are the header's.
@@ -73,7 +73,11 @@ fn status_of(e: Error) -> phaserl_status {
         Error::File(F::BadMagic) => PHASERL_FILE_BAD_MAGIC,
         Error::File(F::UnsupportedVersion { .. }) => PHASERL_FILE_VERSION,
         Error::File(F::ChecksumMismatch { .. }) => PHASERL_FILE_CHECKSUM,
-        Error::File(_) | Error::ControlPoints(_) | Error::WrongHead { .. } => PHASERL_FILE_INVALID,
+        Error::File(_)
+        | Error::ControlPoints(_)
+        | Error::TableSamples(_)
+        | Error::WrongHead { .. }
+        | Error::Encoding(_) => PHASERL_FILE_INVALID,
         Error::NonFinitePhase => PHASERL_NON_FINITE_PHASE,
         Error::NonFiniteObservation { .. } => PHASERL_NON_FINITE_OBSERVATION,
         Error::ObservationLength { .. } => PHASERL_OBSERVATION_LENGTH,
@@ -222,7 +226,7 @@ pub unsafe extern "C" fn phaserl_output_dim(p: *const phaserl_policy) -> usize {
 pub unsafe extern "C" fn phaserl_is_discrete(p: *const phaserl_policy) -> c_int {
     // SAFETY: forwarded.
     match unsafe { handle(p) } {
-        Some(h) => c_int::from(h.policy.head() == phaserl_export::Head::QValues),
+        Some(h) => c_int::from(h.policy.head() == Head::QValues),
         None => 0,
     }
 }
@@ -261,6 +265,20 @@ pub unsafe extern "C" fn phaserl_act(
     };
     if obs.is_null() {
         return PHASERL_NULL_ARGUMENT;
+    }
+    // Every check that does not need the step comes first: a refused call leaves a recurrent
+    // policy's state where it was.
+    let n_out = h.policy.network().output_dim();
+    if !outputs.is_null() && outputs_len < n_out {
+        return PHASERL_BUFFER_TOO_SMALL;
+    }
+    if h.policy.head() == Head::Actor {
+        if action.is_null() {
+            return PHASERL_NULL_ARGUMENT;
+        }
+        if action_len < n_out {
+            return PHASERL_BUFFER_TOO_SMALL;
+        }
     }
     // SAFETY: `obs` is valid for `obs_len` floats by contract.
     let obs = unsafe { core::slice::from_raw_parts(obs, obs_len) };

@@ -74,6 +74,7 @@ int main(int argc, char **argv) {
     size_t n_obs = phaserl_observation_dim(p), n_out = phaserl_output_dim(p);
     float obs[64], out[64], action[64];
     if (n_obs > 64 || n_out > 64) return fail("dims", PHASERL_BUFFER_TOO_SMALL);
+    phaserl_status refused = PHASERL_OK;
     for (int t = 0; t < STEPS; t++) {
         /* Inputs exact in binary floating point, so C and Rust compute the same ones. */
         for (size_t i = 0; i < n_obs; i++) obs[i] = (float)((t * 7 + (int)i * 3) % 11) / 4.0f - 1.0f;
@@ -82,6 +83,15 @@ int main(int argc, char **argv) {
         s = phaserl_estimate_phase(p, obs, n_obs, &phase);
         if (s != PHASERL_OK && s != PHASERL_NO_ESTIMATOR) return fail("estimate_phase", s);
         uint32_t index = 0;
+        if (t == 0) {
+            /* Refused calls must leave a recurrent policy's state alone: this step's line is
+             * compared with a fresh state's. */
+            refused = phaserl_act(p, obs, n_obs, phase, out, n_out - 1, &index, action, n_out);
+            if (!phaserl_is_discrete(p)) {
+                phaserl_status null_action = phaserl_act(p, obs, n_obs, phase, out, n_out, &index, NULL, n_out);
+                if (null_action != PHASERL_NULL_ARGUMENT) return fail("act without an action buffer", null_action);
+            }
+        }
         s = phaserl_act(p, obs, n_obs, phase, out, n_out, &index, action, n_out);
         if (s != PHASERL_OK) return fail("act", s);
         if (phaserl_is_discrete(p)) {
@@ -100,6 +110,7 @@ int main(int argc, char **argv) {
         }
         printf("\n");
     }
+    printf("short output buffer: %s\n", phaserl_status_name(refused));
     if (phaserl_reset(p) != PHASERL_OK) return fail("reset", PHASERL_OTHER);
     /* Bad input gives a status, never a crash. */
     obs[0] = 0.0f / 0.0f;

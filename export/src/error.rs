@@ -14,9 +14,25 @@ pub enum Error {
     #[error("not a phaserl policy file (bad magic bytes)")]
     BadMagic,
     /// The file was written by a format version this reader does not know.
-    #[error("unsupported format version {found} (this reader reads versions 2 to {supported})")]
+    #[error(
+        "unsupported policy format version {found} (this reader reads versions 2 to {supported})"
+    )]
     UnsupportedVersion {
         /// The version in the file.
+        found: u16,
+        /// The version this crate reads.
+        supported: u16,
+    },
+    /// An episode log was given where a policy file belongs.
+    #[error("this is an episode log, not a policy file (phaserl replay LOG --policy P reads it)")]
+    EpisodeLog,
+    /// A policy file was given where an episode log belongs.
+    #[error("this is a policy file, not an episode log")]
+    PolicyNotLog,
+    /// The log was written by a log version this reader does not know.
+    #[error("unsupported episode log version {found} (this reader reads version {supported})")]
+    UnsupportedLogVersion {
+        /// The version in the log.
         found: u16,
         /// The version this crate reads.
         supported: u16,

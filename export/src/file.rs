@@ -112,6 +112,9 @@ impl<'a> PolicyFile<'a> {
         if bytes.len() < PREAMBLE_LEN {
             return Err(truncated(PREAMBLE_LEN));
         }
+        if bytes.starts_with(&crate::log::LOG_MAGIC) {
+            return Err(Error::EpisodeLog);
+        }
         if bytes[..4] != MAGIC {
             return Err(Error::BadMagic);
         }

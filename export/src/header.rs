@@ -249,6 +249,30 @@ pub struct EstimatorSpec {
     pub high: f32,
 }
 
+impl EstimatorSpec {
+    /// The parameters' own consistency (whether the entries exist is the header's check): an
+    /// even number of phases, at least 2, and finite thresholds with `low < high` whose
+    /// difference is finite too (the bands divide by it). The one check the reader, the runtime
+    /// and the trainer's command line all use.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.phases < 2 || !self.phases.is_multiple_of(2) {
+            return Err(crate::Error::Value(
+                "estimator phases must be even and at least 2",
+            ));
+        }
+        if !(self.low.is_finite()
+            && self.high.is_finite()
+            && self.low < self.high
+            && (self.high - self.low).is_finite())
+        {
+            return Err(crate::Error::Value(
+                "estimator thresholds must be finite, with low < high and a finite difference",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Where a policy came from. Informational: nothing in the runtime depends on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance<'a> {
@@ -344,16 +368,7 @@ impl Header<'_> {
                     "estimator reads an observation entry that does not exist",
                 ));
             }
-            if est.phases < 2 || est.phases % 2 != 0 {
-                return Err(crate::Error::Value(
-                    "estimator phases must be even and at least 2",
-                ));
-            }
-            if !(est.low.is_finite() && est.high.is_finite() && est.low < est.high) {
-                return Err(crate::Error::Value(
-                    "estimator thresholds must be finite with low < high",
-                ));
-            }
+            est.validate()?;
         }
         Ok(())
     }

@@ -106,11 +106,15 @@ impl<'a> Log<'a> {
             });
         }
         if bytes[..8] != LOG_MAGIC {
-            return Err(Error::BadMagic);
+            return Err(if bytes[..4] == crate::MAGIC {
+                Error::PolicyNotLog
+            } else {
+                Error::BadMagic
+            });
         }
         let version = u16::from_le_bytes([bytes[8], bytes[9]]);
         if version != LOG_VERSION {
-            return Err(Error::UnsupportedVersion {
+            return Err(Error::UnsupportedLogVersion {
                 found: version,
                 supported: LOG_VERSION,
             });

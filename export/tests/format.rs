@@ -259,3 +259,25 @@ fn gru_layers_round_trip_with_their_gate_layout() {
     });
     assert!(matches!(encode_to_vec(&bad, &[]), Err(Error::Shape(_))));
 }
+
+/// Thresholds whose difference overflows f32 (each finite) are refused by the one validation
+/// every reader and writer uses: otherwise every height would band into phase 0.
+#[test]
+fn estimator_thresholds_need_a_finite_difference() {
+    let mut h = header(Variant::NoPhase, Head::QValues, false);
+    let p = payload(&h);
+    for (low, high, ok) in [
+        (-3e38f32, 3e38f32, false),
+        (-1e38, 1e38, true),
+        (1.0, 1.0, false),
+    ] {
+        h.estimator = Some(phaserl_export::EstimatorSpec {
+            height_index: 0,
+            velocity_index: 1,
+            phases: 8,
+            low,
+            high,
+        });
+        assert_eq!(encode_to_vec(&h, &p).is_ok(), ok, "{low} .. {high}");
+    }
+}

@@ -45,6 +45,9 @@ pub enum Error {
     /// A phase function needs between 4 and 64 control points.
     #[error("a phase function needs 4 to 64 control points, not {0}")]
     ControlPoints(usize),
+    /// A phase table needs between 2 and 1024 samples.
+    #[error("a phase table needs 2 to 1024 samples, not {0}")]
+    TableSamples(usize),
     /// A log made by another policy file (its checksum differs).
     #[error("the log was made by policy {logged:#010x}, the policy given is {loaded:#010x}")]
     LogPolicy {

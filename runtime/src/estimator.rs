@@ -28,14 +28,7 @@ impl PhaseEstimator {
     /// An estimator with `spec`'s parameters (checked as the file reader checks them), at
     /// phase 0.
     pub fn new(spec: EstimatorSpec) -> Result<Self> {
-        let valid = spec.phases >= 2
-            && spec.phases.is_multiple_of(2)
-            && spec.low.is_finite()
-            && spec.high.is_finite()
-            && spec.low < spec.high;
-        if !valid {
-            return Err(Error::Estimator);
-        }
+        spec.validate().map_err(|_| Error::Estimator)?;
         Ok(PhaseEstimator {
             spec,
             previous: 0.0,

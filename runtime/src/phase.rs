@@ -124,7 +124,7 @@ impl PhaseTable {
                 samples: n,
                 interpolation,
             }),
-            _ => Err(Error::ControlPoints(samples)),
+            _ => Err(Error::TableSamples(samples)),
         }
     }
 

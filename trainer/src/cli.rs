@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use phaserl_export::{Activation, Head, LayerLayout, LayerSpec, PolicyFile, Provenance, Variant};
-use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
+use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::Serialize;
@@ -13,10 +13,6 @@ use serde::Serialize;
 use crate::nn::{Mlp, RecurrentNet};
 use crate::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use crate::{Error, Result};
-
-/// Activation buffers the command line's runtime uses: wide enough for any network the
-/// trainer builds (a policy wider than this is refused with a clear error).
-pub const CLI_CAPACITY: usize = 4096;
 
 /// `print!` for command output, through [`write_out`].
 macro_rules! out {
@@ -410,7 +406,7 @@ struct TrainArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Environment steps (default: the paper's 50,000). With --algo ddpg or td3 the short
-    /// budget S, which --protocol scales (default: Table 3's S).
+    /// budget S, which --protocol scales (default: Table 3's S, 50,000, so L is 200,000).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     steps: Option<u64>,
     #[command(flatten)]
@@ -724,7 +720,8 @@ fn parse_estimator(s: &str) -> Result<phaserl_export::EstimatorSpec> {
         low: low.parse().map_err(|_| bad())?,
         high: high.parse().map_err(|_| bad())?,
     };
-    phaserl_runtime::PhaseEstimator::new(spec)?;
+    spec.validate()
+        .map_err(|e| Error::Usage(format!("--estimator {s:?}: {e}")))?;
     Ok(spec)
 }
 
@@ -743,6 +740,14 @@ fn init(a: InitArgs) -> Result<()> {
     activations.push(last);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(a.seed);
     let outputs = a.arch[a.arch.len() - 1];
+    if head == Head::Actor
+        && !(a.action_low.is_finite() && a.action_high.is_finite() && a.action_low <= a.action_high)
+    {
+        return Err(Error::Usage(format!(
+            "--action-low {} --action-high {}: the bounds must be finite with low <= high",
+            a.action_low, a.action_high
+        )));
+    }
     let (low, high) = (vec![a.action_low; outputs], vec![a.action_high; outputs]);
     let estimator = a.estimator.as_deref().map(parse_estimator).transpose()?;
     let meta = PolicyMeta {
@@ -874,6 +879,20 @@ struct InspectJson<'a> {
     bytes: usize,
 }
 
+/// `s` with its control characters escaped (`\n`, `\u{1b}`, ...): a file's strings must not
+/// move the cursor or recolour a terminal.
+fn printable(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 fn head_name(h: Head) -> &'static str {
     match h {
         Head::QValues => "q",
@@ -889,7 +908,7 @@ fn rows(v: impl Iterator<Item = f32>, width: usize) -> Vec<Vec<f32>> {
 }
 
 fn inspect(a: InspectArgs) -> Result<()> {
-    let bytes = policy_file::read(&a.policy)?;
+    let bytes = policy_file::read_policy(&a.policy)?;
     let file = PolicyFile::parse(&bytes)?;
     let h = file.header();
     let k = h.variant.control_points();
@@ -947,11 +966,11 @@ fn inspect(a: InspectArgs) -> Result<()> {
         let p = &h.provenance;
         outln!(
             "  provenance: env {}, algorithm {}, seed {}, {} training steps, trainer {}",
-            p.environment,
-            p.algorithm,
+            printable(p.environment),
+            printable(p.algorithm),
             p.seed,
             p.training_steps,
-            p.trainer_version
+            printable(p.trainer_version)
         );
         return Ok(());
     }
@@ -1051,9 +1070,11 @@ struct ActJson<'a> {
 }
 
 fn act(a: ActArgs) -> Result<()> {
-    let bytes = policy_file::read(&a.policy)?;
-    let mut ws = Box::new(Workspace::<CLI_CAPACITY>::new());
-    let policy = Policy::load(&bytes, &*ws)?;
+    let bytes = policy_file::read_policy(&a.policy)?;
+    let policy = Policy::from_bytes(&bytes)?;
+    // Buffers sized from the policy: any width it has fits.
+    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+    let mut ws = SliceWorkspace::new(&mut memory);
     let numbers = |s: &str, what: &str| -> Result<Vec<f32>> {
         s.split(',')
             .map(|v| {
@@ -1102,13 +1123,13 @@ fn act(a: ActArgs) -> Result<()> {
             phases.len()
         )));
     }
-    let mut state = Box::new(RecurrentState::<CLI_CAPACITY>::new());
+    let mut state = vec![0.0f32; policy.network().state_len()];
     let mut log = match &a.record {
         Some(_) => Some(crate::replay_log::Recorder::new(&policy, "sequence", 0)?),
         None => None,
     };
     for (t, (o, &p)) in obs.iter().zip(&phases).enumerate() {
-        let d = policy.step(&mut *ws, &mut state, o, p)?;
+        let d = policy.step_with(&mut ws, &mut state, Observation::Values(o), p)?;
         if let Some(log) = &mut log {
             log.push(t == 0, o, p, &d)?;
         }
@@ -1409,7 +1430,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
                         .map_or(".".into(), |p| p.display().to_string())
                 )));
             }
-            let e = locomotion::derive_estimator(body, &policy_file::read(path)?)?;
+            let e = locomotion::derive_estimator(body, &policy_file::read_policy(path)?)?;
             outln!(
                 "estimator from {}: height obs[{}], velocity obs[{}], {} phases, {} .. {}",
                 path.display(),
@@ -1480,7 +1501,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     let start = a.start;
     let spec = a.task.spec()?;
     let bytes = match (&a.policy, a.random) {
-        (Some(p), false) => Some(policy_file::read(p)?),
+        (Some(p), false) => Some(policy_file::read_policy(p)?),
         (None, true) => None,
         (Some(_), true) => {
             return Err(Error::Usage(
@@ -1552,14 +1573,21 @@ fn eval(a: EvalArgs) -> Result<()> {
 
 fn replay(a: ReplayArgs) -> Result<()> {
     use phaserl_runtime::Difference;
-    let bytes = policy_file::read(&a.policy)?;
-    let log_bytes = policy_file::read(&a.log)?;
-    let mut ws = Box::new(Workspace::<CLI_CAPACITY>::new());
-    let policy = Policy::load(&bytes, &*ws)?;
-    let log = phaserl_export::Log::parse(&log_bytes)
-        .map_err(|e| Error::Usage(format!("{}: not an episode log: {e}", a.log.display())))?;
+    let bytes = policy_file::read_policy(&a.policy)?;
+    let log_bytes = policy_file::read_log(&a.log)?;
+    let policy = Policy::from_bytes(&bytes)?;
+    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+    let log = phaserl_export::Log::parse(&log_bytes).map_err(|source| Error::File {
+        path: a.log.display().to_string(),
+        source,
+    })?;
     let mut state = vec![0.0f32; policy.network().state_len()];
-    let r = phaserl_runtime::replay(&policy, &log, &mut *ws, &mut state)?;
+    let r = phaserl_runtime::replay(
+        &policy,
+        &log,
+        &mut SliceWorkspace::new(&mut memory),
+        &mut state,
+    )?;
     let (step, what) = match r.mismatch {
         None => (None, None),
         Some(m) => (
@@ -1616,7 +1644,7 @@ fn replay(a: ReplayArgs) -> Result<()> {
 
 fn export(a: ExportArgs) -> Result<()> {
     use phaserl_export::{Interpolation, WeightEncoding};
-    let mut bytes = policy_file::read(&a.policy)?;
+    let mut bytes = policy_file::read_policy(&a.policy)?;
     let interpolation = match a.interp {
         InterpArg::Nearest => Interpolation::Nearest,
         InterpArg::Linear => Interpolation::Linear,
@@ -1652,7 +1680,7 @@ fn export(a: ExportArgs) -> Result<()> {
 }
 
 fn footprint(a: FootprintArgs) -> Result<()> {
-    let bytes = policy_file::read(&a.policy)?;
+    let bytes = policy_file::read_policy(&a.policy)?;
     let f = crate::footprint::of(&bytes)?;
     if a.json {
         outln!(

@@ -10,6 +10,14 @@ pub enum Error {
     /// A policy file could not be written or read.
     #[error("policy file: {0}")]
     Export(#[from] phaserl_export::Error),
+    /// A policy file or episode log that was read is not valid: which file, and why.
+    #[error("{path}: {source}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        source: phaserl_export::Error,
+    },
     /// A training checkpoint could not be written, read, or does not fit the run.
     #[error("checkpoint: {0}")]
     Checkpoint(String),

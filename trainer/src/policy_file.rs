@@ -166,6 +166,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.map_err(io)
 }
 
+/// Reads a policy file and checks it (magic, version, lengths, CRC-32, shapes, numbers); a bad
+/// file is an error naming it.
+pub fn read_policy(path: &Path) -> Result<Vec<u8>> {
+    let bytes = read(path)?;
+    phaserl_export::PolicyFile::parse(&bytes).map_err(|source| Error::File {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(bytes)
+}
+
+/// Reads an episode log and checks its preamble and header; a bad log is an error naming it.
+pub fn read_log(path: &Path) -> Result<Vec<u8>> {
+    let bytes = read(path)?;
+    phaserl_export::Log::parse(&bytes).map_err(|source| Error::File {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(bytes)
+}
+
 /// Reads a whole file.
 pub fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|source| Error::Io {

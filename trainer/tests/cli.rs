@@ -1067,3 +1067,109 @@ fn quantized_exports_act_replay_and_are_measured() {
         "{err}"
     );
 }
+
+/// Messages that name what is wrong and where: a table's sample range, an episode log given as
+/// a policy and the other way round, a log version, the path of a bad file, the flag of a bad
+/// bound, thresholds whose difference overflows; control characters in a file's strings are
+/// escaped; a policy wider than any fixed buffer acts.
+#[test]
+fn messages_name_what_is_wrong() {
+    let p = tmp("msg.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "3,4,2",
+        "--variant",
+        "phase",
+        "--out",
+        ps,
+    ]));
+    let t = tmp("msg-t.phrl");
+    let err = fails_cleanly(&phaserl(&[
+        "export",
+        ps,
+        "--table",
+        "1",
+        "--out",
+        t.to_str().unwrap(),
+    ]));
+    assert!(err.contains("2 to 1024 samples, not 1"), "{err}");
+    let log = tmp("msg.log");
+    let ls = log.to_str().unwrap();
+    ok(&phaserl(&["act", ps, "--obs", "1,2,3", "--record", ls]));
+    let err = fails_cleanly(&phaserl(&["inspect", ls]));
+    assert!(
+        err.contains(&format!("{ls}: this is an episode log, not a policy file")),
+        "{err}"
+    );
+    let err = fails_cleanly(&phaserl(&["replay", ps, "--policy", ps]));
+    assert!(
+        err.contains("this is a policy file, not an episode log"),
+        "{err}"
+    );
+    let mut newer = std::fs::read(&log).unwrap();
+    newer[8] = 7;
+    let newer_log = tmp("msg-v7.log");
+    std::fs::write(&newer_log, newer).unwrap();
+    let err = fails_cleanly(&phaserl(&[
+        "replay",
+        newer_log.to_str().unwrap(),
+        "--policy",
+        ps,
+    ]));
+    assert!(
+        err.contains("episode log version 7 (this reader reads version 1)"),
+        "{err}"
+    );
+    let mut corrupt = std::fs::read(&p).unwrap();
+    let n = corrupt.len();
+    corrupt[n / 2] ^= 1;
+    let c = tmp("msg-corrupt.phrl");
+    std::fs::write(&c, corrupt).unwrap();
+    let err = fails_cleanly(&phaserl(&["act", c.to_str().unwrap(), "--obs", "1,2,3"]));
+    let cs = c.to_str().unwrap();
+    assert!(err.contains(&format!("{cs}: checksum mismatch")), "{err}");
+    let a = tmp("msg-actor.phrl");
+    let err = fails_cleanly(&phaserl(&[
+        "init",
+        "--arch",
+        "3,2",
+        "--head",
+        "actor",
+        "--action-low",
+        "nan",
+        "--out",
+        a.to_str().unwrap(),
+    ]));
+    assert!(err.contains("--action-low NaN"), "{err}");
+    let err = fails_cleanly(&phaserl(&[
+        "init",
+        "--arch",
+        "3,2",
+        "--estimator",
+        "0,1,8,-3e38,3e38",
+        "--out",
+        a.to_str().unwrap(),
+    ]));
+    assert!(err.contains("finite difference"), "{err}");
+
+    // Control characters in the provenance reach the terminal escaped.
+    let bytes = std::fs::read(&p).unwrap();
+    let file = phaserl_export::PolicyFile::parse(&bytes).unwrap();
+    let mut header = file.header().clone();
+    header.provenance.environment = "\u{1b}[31mred\nline";
+    let values: Vec<f32> = file.values().collect();
+    let e = tmp("msg-escape.phrl");
+    std::fs::write(&e, phaserl_export::encode_to_vec(&header, &values).unwrap()).unwrap();
+    let shown = ok(&phaserl(&["inspect", e.to_str().unwrap()]));
+    assert!(shown.contains("env \\u{1b}[31mred\\nline,"), "{shown}");
+    assert!(!shown.contains('\u{1b}'), "{shown}");
+
+    // A layer wider than any fixed buffer the command line once had (4096 values) acts.
+    let w = tmp("msg-wide.phrl");
+    let ws = w.to_str().unwrap();
+    ok(&phaserl(&["init", "--arch", "5000,3", "--out", ws]));
+    let obs = vec!["0.5"; 5000].join(",");
+    ok(&phaserl(&["act", ws, "--obs", &obs]));
+}

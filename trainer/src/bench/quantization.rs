@@ -83,8 +83,8 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
                 .into(),
         ));
     };
-    let reference = policy_file::read(policy)?;
-    let log_bytes = policy_file::read(log_path)?;
+    let reference = policy_file::read_policy(policy)?;
+    let log_bytes = policy_file::read_log(log_path)?;
     let log = Log::parse(&log_bytes)?;
     let inputs = log
         .steps()

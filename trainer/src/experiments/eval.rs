@@ -1,7 +1,7 @@
 //! Greedy evaluation through the runtime crate: the numbers reported are the ones a device
 //! running the exported bytes would produce.
 
-use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
+use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
@@ -9,11 +9,6 @@ use serde::Serialize;
 use crate::envs::{ActionSpace, Environment};
 use crate::replay_log::Recorder;
 use crate::{Error, Result};
-
-/// Activation buffers for evaluation: any network the trainer builds fits.
-const EVAL_CAPACITY: usize = 1024;
-/// Recurrent state for evaluation: any GRU the trainer builds fits.
-const EVAL_HIDDEN: usize = 256;
 
 /// A mean with the half-width of its 95% interval.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -97,8 +92,10 @@ pub fn evaluate_recorded<E: Environment>(
         }
     }
     let mut estimator = policy.map(Policy::estimator).transpose()?.flatten();
-    let mut ws = Box::new(Workspace::<EVAL_CAPACITY>::new());
-    let mut state = RecurrentState::<EVAL_HIDDEN>::new();
+    // Buffers sized from the policy itself: whatever width it has, it fits.
+    let mut memory = vec![0.0f32; 2 * policy.map_or(1, |p| p.network().required_capacity())];
+    let mut ws = SliceWorkspace::new(&mut memory);
+    let mut state = vec![0.0f32; policy.map_or(0, |p| p.network().state_len())];
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut random_action = Vec::new();
     env.reset(Some(seed));
@@ -109,7 +106,7 @@ pub fn evaluate_recorded<E: Environment>(
             env.reset(None);
         }
         // A recurrent policy starts every episode from a zero state, as after a device's reset.
-        state.reset();
+        state.fill(0.0);
         if let Some(est) = &mut estimator {
             est.reset();
         }
@@ -121,7 +118,9 @@ pub fn evaluate_recorded<E: Environment>(
                 None => env.phase(),
             };
             let decision = match policy {
-                Some(p) => Some(p.step(&mut *ws, &mut state, obs, phase)?),
+                Some(p) => {
+                    Some(p.step_with(&mut ws, &mut state, Observation::Values(obs), phase)?)
+                }
                 None => None,
             };
             if let (Some(log), Some(d)) = (log.as_deref_mut(), &decision) {

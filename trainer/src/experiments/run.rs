@@ -397,7 +397,7 @@ pub fn write(dir: &Path, out: &RunOutput) -> Result<()> {
     write_files(dir, &out.episodes, &out.policy)
 }
 
-/// [`write`] from the parts.
+/// [`write()`] from the parts.
 pub fn write_files(dir: &Path, episodes: &[EpisodeRecord], policy: &[u8]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|source| Error::Io {
         path: dir.display().to_string(),

@@ -375,7 +375,7 @@ impl Sweep {
 
     fn spec(&self, dir: &Path, p: &Planned) -> Result<LocomotionSpec> {
         let estimator = if let Some(source) = self.threshold_source(dir, p) {
-            let bytes = policy_file::read(&source)?;
+            let bytes = policy_file::read_policy(&source)?;
             Some(locomotion::derive_estimator(p.body, &bytes)?)
         } else {
             None
