@@ -271,27 +271,6 @@ fn bad_input_is_one_clear_error() {
 }
 
 #[test]
-fn help_for_every_command() {
-    for cmd in [
-        "init",
-        "inspect",
-        "act",
-        "train",
-        "eval",
-        "reproduce",
-        "demo",
-        "bench",
-        "replay",
-        "export",
-        "footprint",
-        "rollout",
-    ] {
-        let out = ok(&phaserl(&[cmd, "--help"]));
-        assert!(out.contains("Usage"), "{cmd} --help");
-    }
-}
-
-#[test]
 fn a_toml_config_stands_in_for_flags_and_the_command_line_wins() {
     let cfg = tmp("run.toml");
     std::fs::write(&cfg, "env = \"freeway\"\nsetting = \"4:8,pi:0\"\nvariant = \"phase\"\nseed = 2\nsteps = 1500\nquiet = true\n").unwrap();

@@ -1,0 +1,109 @@
+//! `phaserl init`: a randomly initialised policy, a dry run for firmware.
+
+use super::*;
+
+#[derive(clap::Args, Debug)]
+pub(super) struct InitArgs {
+    /// Layer widths: observation, hidden..., output (e.g. 30,8,8,5).
+    #[arg(long, value_delimiter = ',', required = true)]
+    arch: Vec<usize>,
+    /// How the phase enters the network.
+    #[arg(long, value_enum, default_value = "phase")]
+    variant: VariantArg,
+    /// Control points of a `phase` network.
+    #[arg(long, default_value_t = 4)]
+    k: usize,
+    /// Seed of the initialisation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// What the outputs mean.
+    #[arg(long, value_enum, default_value = "q")]
+    head: HeadArg,
+    /// Activation of the hidden layers.
+    #[arg(long, value_enum, default_value = "relu")]
+    hidden_activation: ActivationArg,
+    /// Action bounds of an actor (one value for every action dimension).
+    #[arg(long, default_value_t = -1.0, allow_hyphen_values = true)]
+    action_low: f32,
+    /// Upper action bound of an actor.
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    action_high: f32,
+    /// A phase estimator for the device, `HEIGHT,VELOCITY,N,LOW,HIGH`: the observation entries
+    /// of height and vertical velocity, the number of phases and the two height thresholds.
+    #[arg(long, value_name = "H,V,N,LOW,HIGH")]
+    estimator: Option<String>,
+    /// Make the first hidden layer a GRU (a recurrent policy, as Phase-DRQN's).
+    #[arg(long)]
+    recurrent: bool,
+    /// Where to write the policy.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub(super) fn init(a: InitArgs) -> Result<()> {
+    let variant = variant_of(a.variant, a.k)?;
+    if a.arch.len() < 2 {
+        return Err(Error::Usage(
+            "--arch needs at least an input and an output width".into(),
+        ));
+    }
+    let (head, last) = match a.head {
+        HeadArg::Q => (Head::QValues, Activation::Linear),
+        HeadArg::Actor => (Head::Actor, Activation::Tanh),
+    };
+    let mut activations = vec![Activation::from(a.hidden_activation); a.arch.len() - 2];
+    activations.push(last);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(a.seed);
+    let outputs = a.arch[a.arch.len() - 1];
+    if head == Head::Actor
+        && !(a.action_low.is_finite() && a.action_high.is_finite() && a.action_low <= a.action_high)
+    {
+        return Err(Error::Usage(format!(
+            "--action-low {} --action-high {}: the bounds must be finite with low <= high",
+            a.action_low, a.action_high
+        )));
+    }
+    let (low, high) = (vec![a.action_low; outputs], vec![a.action_high; outputs]);
+    let estimator = a.estimator.as_deref().map(parse_estimator).transpose()?;
+    let meta = PolicyMeta {
+        head,
+        action_bounds: matches!(head, Head::Actor).then_some((low.as_slice(), high.as_slice())),
+        estimator,
+        provenance: Provenance {
+            environment: "none",
+            algorithm: "init",
+            seed: a.seed,
+            training_steps: 0,
+            trainer_version: TRAINER_VERSION,
+        },
+    };
+    let (bytes, parameters) = if a.recurrent {
+        if a.arch.len() < 3 {
+            return Err(Error::Usage(
+                "--recurrent needs a hidden layer to make the GRU (e.g. --arch 10,8,8,5)".into(),
+            ));
+        }
+        let net = RecurrentNet::<f32>::new(
+            variant,
+            a.arch[0],
+            a.arch[1],
+            &a.arch[2..],
+            &activations[1..],
+            &mut rng,
+        )?;
+        (
+            policy_file::encode_recurrent(&net, &meta)?,
+            net.params().len(),
+        )
+    } else {
+        let mlp = Mlp::<f32>::new(variant, &a.arch, &activations, &mut rng)?;
+        (policy_file::encode(&mlp, &meta)?, mlp.params().len())
+    };
+    policy_file::write_atomic(&a.out, &bytes)?;
+    outln!(
+        "wrote {} ({} bytes, {parameters} parameters)",
+        a.out.display(),
+        bytes.len()
+    );
+    Ok(())
+}

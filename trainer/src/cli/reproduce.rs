@@ -1,0 +1,326 @@
+//! `phaserl reproduce`: the paper's tables, run, planned or collected.
+
+use super::*;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum TableArg {
+    /// Freeway On-Ramp (the paper's Table 1).
+    Table1,
+    /// Flying with Wind (the paper's Table 2).
+    Table2,
+    /// Hopper and Walker with DDPG under the S, L and FT protocols (the paper's Table 3), or
+    /// with --algo td3 TD3's table.
+    Table3,
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct ReproduceArgs {
+    /// Which table.
+    #[arg(value_enum)]
+    table: TableArg,
+    /// A reduced sweep (2 seeds, 5,000 steps, 100 evaluation episodes) for smoke tests.
+    #[arg(long)]
+    quick: bool,
+    /// Seeds per cell (default 5, table3 3; 2 with --quick).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    seeds: Option<u64>,
+    /// Print every run as one shell command per line instead of running them (table3: in
+    /// stages, each headed by a `# stage N` line).
+    #[arg(long, conflicts_with = "collect")]
+    plan: bool,
+    /// With --plan, table3: only stage N's lines, with no comment lines (for a job array).
+    #[arg(long, requires = "plan", value_name = "N")]
+    stage: Option<u32>,
+    /// Build the table from the finished run folders under DIR instead of running anything.
+    #[arg(long, value_name = "DIR")]
+    collect: Option<PathBuf>,
+    /// Folder for the runs (default runs/TABLE, or runs/TABLE-quick).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Folder for TABLE.md and the curve PNGs (default results, or the runs folder with --quick).
+    #[arg(long)]
+    results: Option<PathBuf>,
+    /// Worker threads (default: every core).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    threads: Option<usize>,
+    /// Only this family's columns (default: both DQN and DRQN).
+    #[arg(long, value_enum)]
+    algo: Option<AlgoArg>,
+    /// Adam learning rate for every run of the sweep (default: each family's own, 1e-4).
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Table 3: the short budget S in environment steps (L is 4 S; default 50,000; 2,000 with
+    /// --quick).
+    #[arg(long)]
+    short_steps: Option<u64>,
+}
+
+pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
+    use crate::experiments::{plot, tables};
+    let table = match a.table {
+        TableArg::Table1 => tables::Table::One,
+        TableArg::Table2 => tables::Table::Two,
+        TableArg::Table3 => return reproduce_table3(a),
+    };
+    if a.short_steps.is_some() {
+        return Err(Error::Usage("--short-steps is table3's".into()));
+    }
+    let mut size = if a.quick {
+        tables::SweepSize::QUICK
+    } else {
+        tables::SweepSize::FULL
+    };
+    size.seeds = a.seeds.unwrap_or(size.seeds);
+    let families: Vec<tables::Family> = match a.algo {
+        None => tables::Family::ALL.to_vec(),
+        Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
+        Some(AlgoArg::Drqn) => vec![tables::Family::Recurrent],
+        Some(AlgoArg::Ddpg | AlgoArg::Td3) => {
+            return Err(Error::Usage(
+                "tables 1 and 2 are DQN's and DRQN's (--algo dqn or drqn)".into(),
+            ));
+        }
+    };
+    let mut runs = table.plan(size, &families);
+    if let Some(lr) = a.lr {
+        runs.iter_mut().for_each(|r| r.spec.dqn.lr = lr);
+    }
+    let suffix = if a.quick { "-quick" } else { "" };
+    let dir = a
+        .collect
+        .clone()
+        .or(a.out.clone())
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}{suffix}", table.name())));
+    if a.plan {
+        let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
+        for r in &runs {
+            outln!("{}", tables::command_line(&exe, &dir, r, size.episodes));
+        }
+        return Ok(());
+    }
+    let start = std::time::Instant::now();
+    if a.collect.is_none() {
+        let bar = runs_bar(runs.len(), 0)?;
+        tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
+        bar.finish();
+    }
+    let finished = tables::collect(&dir, &runs)?;
+    let results = results_dir(&a, &dir)?;
+    let mut header = format!("Made by {}.", made_by(&a, &dir, start));
+    let mut curves_md = String::from("\n## Learning curves\n\n");
+    for (row, env) in table.rows().iter().enumerate() {
+        for &family in &families {
+            // Feed-forward curves keep their original names; recurrent ones add `_drqn`.
+            let (png, title) = match family {
+                tables::Family::FeedForward => {
+                    (format!("{}_row{row}.png", table.name()), env.name())
+                }
+                tables::Family::Recurrent => (
+                    format!("{}_row{row}_drqn.png", table.name()),
+                    format!("{} (DRQN)", env.name()),
+                ),
+            };
+            let per_variant: Vec<(String, Vec<Vec<f64>>)> = tables::VARIANTS
+                .iter()
+                .map(|&v| {
+                    let seeds = finished
+                        .iter()
+                        .filter(|f| {
+                            f.planned.row == row
+                                && f.planned.spec.variant == v
+                                && tables::Family::of(&f.planned.spec) == family
+                        })
+                        .map(|f| f.returns.clone())
+                        .collect();
+                    (v.name().to_owned(), seeds)
+                })
+                .collect();
+            plot::learning_curves(&results.join(&png), &title, &per_variant)?;
+            curves_md.push_str(&format!("![{title}]({png})\n"));
+        }
+    }
+    curves_md.push_str("\n## Performance profiles\n\nPer family, the share of all runs (every row's, pooled) whose final return is above each threshold, per variant, with its 95% bootstrap band (Agarwal et al. 2021's score distributions).\n\n");
+    for &family in &families {
+        let per_variant = tables::profile_runs(&finished, family);
+        let (png, what) = match family {
+            tables::Family::FeedForward => (format!("{}_profile.png", table.name()), "DQN"),
+            tables::Family::Recurrent => (format!("{}_profile_drqn.png", table.name()), "DRQN"),
+        };
+        plot::performance_profiles(
+            &results.join(&png),
+            &format!(
+                "{} ({what}): performance profile of the final policies",
+                table.name()
+            ),
+            "mean return over the evaluation episodes",
+            &per_variant,
+        )?;
+        curves_md.push_str(&format!("![{png}]({png})\n"));
+    }
+    header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
+    let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
+    let path = results.join(format!("{}.md", table.name()));
+    policy_file::write_atomic(&path, md.as_bytes())?;
+    out!("{md}");
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Worker threads of a sweep: `--threads`, else every core.
+fn workers(a: &ReproduceArgs) -> usize {
+    a.threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A sweep's progress bar over `len` runs, `done` of them already finished.
+fn runs_bar(len: usize, done: usize) -> Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(len as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+        )
+        .map_err(|e| Error::Usage(e.to_string()))?,
+    );
+    bar.set_position(done as u64);
+    Ok(bar)
+}
+
+/// Where a table and its curves go (`--results`, else `results/`, or the runs folder with
+/// `--quick`), created.
+fn results_dir(a: &ReproduceArgs, dir: &std::path::Path) -> Result<PathBuf> {
+    let results = a.results.clone().unwrap_or_else(|| {
+        if a.quick {
+            dir.to_path_buf()
+        } else {
+            PathBuf::from("results")
+        }
+    });
+    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
+        path: results.display().to_string(),
+        source,
+    })?;
+    Ok(results)
+}
+
+/// A table's provenance: "`phaserl ARGS` on MACHINE (wall time), DATE; runs in `DIR`".
+fn made_by(a: &ReproduceArgs, dir: &std::path::Path, start: std::time::Instant) -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!(
+        "`phaserl {}` on {} ({}), {}; runs in `{}`",
+        args.join(" "),
+        machine(),
+        if a.collect.is_some() {
+            "collected from finished runs".to_owned()
+        } else {
+            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
+        },
+        format_date(),
+        dir.display()
+    )
+}
+
+/// `reproduce table3`: the DDPG (or TD3) sweep on Hopper and Walker.
+fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
+    use crate::algos::actor_critic::Learner;
+    use crate::experiments::table3::{self, Sweep};
+    if a.lr.is_some() {
+        return Err(Error::Usage(
+            "--lr is DQN's; table3 keeps DDPG's own rates".into(),
+        ));
+    }
+    let learner = match a.algo {
+        None | Some(AlgoArg::Ddpg) => Learner::Ddpg,
+        Some(AlgoArg::Td3) => Learner::Td3,
+        Some(AlgoArg::Dqn | AlgoArg::Drqn) => {
+            return Err(Error::Usage("table3 is DDPG's (or --algo td3)".into()));
+        }
+    };
+    let mut sweep = Sweep {
+        learner,
+        ..Sweep::default()
+    };
+    if a.quick {
+        (sweep.short_steps, sweep.seeds, sweep.eval_episodes) = (2_000, 2, 5);
+        (sweep.periodic.every, sweep.periodic.episodes) = (1_000, 2);
+    }
+    sweep.short_steps = a.short_steps.unwrap_or(sweep.short_steps);
+    sweep.seeds = a.seeds.unwrap_or(sweep.seeds);
+    let runs = sweep.plan();
+    let suffix = match (learner, a.quick) {
+        (Learner::Ddpg, false) => String::new(),
+        (l, q) => format!("-{}{}", l.name(), if q { "-quick" } else { "" }),
+    };
+    let dir = a
+        .collect
+        .clone()
+        .or(a.out.clone())
+        .unwrap_or_else(|| PathBuf::from(format!("runs/table3{suffix}")));
+    if a.plan {
+        let exe = std::env::current_exe().map_or("phaserl".into(), |p| p.display().to_string());
+        let stages = sweep.stages(&runs);
+        let mut out = String::new();
+        match a.stage {
+            Some(n) => {
+                let stage = (n as usize)
+                    .checked_sub(1)
+                    .and_then(|i| stages.get(i))
+                    .ok_or_else(|| {
+                        Error::Usage(format!("--stage {n}: table3 has stages 1 and 2"))
+                    })?;
+                for p in stage {
+                    out.push_str(&sweep.command_line(&exe, &dir, p));
+                    out.push('\n');
+                }
+            }
+            None => {
+                out.push_str(&sweep.plan_header(&runs, workers(&a)));
+                for (i, stage) in stages.iter().enumerate() {
+                    out.push_str(&format!("# stage {}: {} runs\n", i + 1, stage.len()));
+                    for p in stage {
+                        out.push_str(&sweep.command_line(&exe, &dir, p));
+                        out.push('\n');
+                    }
+                }
+            }
+        }
+        out!("{out}");
+        return Ok(());
+    }
+    let start = std::time::Instant::now();
+    if a.collect.is_none() {
+        let done = runs
+            .iter()
+            .filter(|p| dir.join(&p.folder).join("eval.json").exists())
+            .count();
+        let bar = runs_bar(runs.len(), done)?;
+        sweep.execute_all(&dir, &runs, workers(&a), |_| bar.inc(1))?;
+        bar.finish();
+    }
+    let finished = table3::collect(&dir, &runs)?;
+    let results = results_dir(&a, &dir)?;
+    let command = made_by(&a, &dir, start);
+    let mut md = table3::markdown(&sweep, &runs, &finished, &command);
+    md.push_str(&table3::statistics_markdown(&sweep, &runs, &finished));
+    let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
+    md.push_str("
+## Learning curves
+
+`*_eval.png`: the evaluation return during training (greedy, through the runtime), and `*_train.png`: the training return (exploration noise on), over environment steps; the seed mean and the band between the lowest and highest seed.
+
+");
+    for p in &pngs {
+        if let Some(name) = p.file_name() {
+            md.push_str(&format!("![{0}]({0})\n", name.to_string_lossy()));
+        }
+    }
+    let name = if learner == Learner::Ddpg {
+        "table3.md".to_owned()
+    } else {
+        format!("table3-{}.md", learner.name())
+    };
+    let path = results.join(name);
+    policy_file::write_atomic(&path, md.as_bytes())?;
+    out!("{md}");
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
