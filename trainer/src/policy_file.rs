@@ -169,18 +169,20 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Reads a policy file and checks it (magic, version, lengths, CRC-32, shapes, numbers); a bad
 /// file is an error naming it.
 pub fn read_policy(path: &Path) -> Result<Vec<u8>> {
-    let bytes = read(path)?;
-    phaserl_export::PolicyFile::parse(&bytes).map_err(|source| Error::File {
-        path: path.display().to_string(),
-        source,
-    })?;
-    Ok(bytes)
+    read_checked(path, |b| phaserl_export::PolicyFile::parse(b).map(drop))
 }
 
 /// Reads an episode log and checks its preamble and header; a bad log is an error naming it.
 pub fn read_log(path: &Path) -> Result<Vec<u8>> {
+    read_checked(path, |b| phaserl_export::Log::parse(b).map(drop))
+}
+
+fn read_checked(
+    path: &Path,
+    check: impl FnOnce(&[u8]) -> std::result::Result<(), phaserl_export::Error>,
+) -> Result<Vec<u8>> {
     let bytes = read(path)?;
-    phaserl_export::Log::parse(&bytes).map_err(|source| Error::File {
+    check(&bytes).map_err(|source| Error::File {
         path: path.display().to_string(),
         source,
     })?;
