@@ -1152,3 +1152,107 @@ fn messages_name_what_is_wrong() {
     let obs = vec!["0.5"; 5000].join(",");
     ok(&phaserl(&["act", ws, "--obs", &obs]));
 }
+
+/// `train` claims its run folder: an unwritable one fails before any step, one that already
+/// holds a run is refused without --resume or --force, one a live process holds is refused,
+/// and the lock of a killed process is taken over; a finished run leaves no lock behind.
+#[test]
+fn a_run_folder_is_claimed_by_one_run() {
+    let out = tmp("claim-run");
+    let os = out.to_str().unwrap();
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train", "--env", "wind", "--p-wind", "0.6", "--steps", "300", "--seed", "1",
+            "--quiet", "--out", os,
+        ];
+        args.extend_from_slice(extra);
+        phaserl(&args)
+    };
+    ok(&train(&[]));
+    assert!(!out.join(".lock").exists());
+    let first = std::fs::read(out.join("policy.phrl")).unwrap();
+    let err = fails_cleanly(&train(&[]));
+    assert!(
+        err.contains("already holds a run") && err.contains("policy.phrl"),
+        "{err}"
+    );
+    assert!(err.contains("--resume") && err.contains("--force"), "{err}");
+    ok(&train(&["--force"]));
+    assert_eq!(std::fs::read(out.join("policy.phrl")).unwrap(), first);
+    ok(&train(&["--resume"]));
+    // A live process's lock (this test's own process stands in for another phaserl).
+    std::fs::write(out.join(".lock"), std::process::id().to_string()).unwrap();
+    let err = fails_cleanly(&train(&["--resume"]));
+    assert!(err.contains("in use by another phaserl"), "{err}");
+    // A lock whose process is gone is taken over.
+    std::fs::write(out.join(".lock"), "4194304999").unwrap();
+    ok(&train(&["--resume"]));
+    assert!(!out.join(".lock").exists());
+    // Nowhere to write: refused before training, naming the folder.
+    let err = fails_cleanly(&phaserl(&[
+        "train",
+        "--env",
+        "wind",
+        "--steps",
+        "50000",
+        "--quiet",
+        "--out",
+        "/proc/phaserl-no-such/run",
+    ]));
+    assert!(err.contains("/proc/phaserl-no-such/run"), "{err}");
+}
+
+/// An output that is the command's own input is refused (the policy would be overwritten), and
+/// an output that cannot be created fails before any work.
+#[test]
+fn outputs_are_checked_before_the_work() {
+    let p = tmp("out-check.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&["init", "--arch", "30,8,5", "--out", ps]));
+    let before = std::fs::read(&p).unwrap();
+    let freeway = [
+        "--env",
+        "freeway",
+        "--setting",
+        "8:8,pi:0",
+        "--episodes",
+        "2",
+    ];
+    for args in [
+        vec![
+            "act",
+            ps,
+            "--obs",
+            &vec!["0.5"; 30].join(","),
+            "--record",
+            ps,
+        ],
+        [&["eval", ps][..], &freeway, &["--out", ps]].concat(),
+        [&["eval", ps][..], &freeway, &["--record", ps]].concat(),
+        vec!["export", ps, "--weights", "i8", "--out", ps],
+    ] {
+        let err = fails_cleanly(&phaserl(&args));
+        assert!(
+            err.contains("is a file this command reads"),
+            "{args:?}: {err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read(&p).unwrap(),
+        before,
+        "the policy was overwritten"
+    );
+    let missing = tmp("no-such-folder").join("e.json");
+    let err = fails_cleanly(&phaserl(
+        &[
+            &["eval", ps][..],
+            &freeway,
+            &["--out", missing.to_str().unwrap()],
+        ]
+        .concat(),
+    ));
+    assert!(
+        err.contains("--out") && err.contains("no-such-folder"),
+        "{err}"
+    );
+}

@@ -38,6 +38,9 @@ struct ActJson<'a> {
 }
 
 pub(super) fn act(a: ActArgs) -> Result<()> {
+    if let Some(record) = &a.record {
+        check_output("--record", record, &[&a.policy])?;
+    }
     let bytes = policy_file::read_policy(&a.policy)?;
     let policy = Policy::from_bytes(&bytes)?;
     // Buffers sized from the policy: any width it has fits.

@@ -35,6 +35,12 @@ pub(super) struct EvalArgs {
 }
 
 pub(super) fn eval(a: EvalArgs) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = a.policy.iter().map(PathBuf::as_path).collect();
+    for (flag, path) in [("--out", &a.out), ("--record", &a.record)] {
+        if let Some(path) = path {
+            check_output(flag, path, &inputs)?;
+        }
+    }
     let start = a.start;
     let spec = a.task.spec()?;
     let bytes = match (&a.policy, a.random) {

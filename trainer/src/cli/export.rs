@@ -41,6 +41,7 @@ pub(super) struct ExportArgs {
 
 pub(super) fn export(a: ExportArgs) -> Result<()> {
     use phaserl_export::{Interpolation, WeightEncoding};
+    check_output("--out", &a.out, &[&a.policy])?;
     let mut bytes = policy_file::read_policy(&a.policy)?;
     let interpolation = match a.interp {
         InterpArg::Nearest => Interpolation::Nearest,

@@ -386,6 +386,32 @@ fn machine() -> String {
     format!("{cores} cores, {cpu}")
 }
 
+/// Checks, before any work, that the file `flag` names can be written (its folder exists and
+/// takes a new file) and is none of `inputs` (which it would overwrite).
+fn check_output(flag: &str, out: &std::path::Path, inputs: &[&std::path::Path]) -> Result<()> {
+    if let Ok(target) = out.canonicalize()
+        && inputs
+            .iter()
+            .any(|i| i.canonicalize().is_ok_and(|i| i == target))
+    {
+        return Err(Error::Usage(format!(
+            "{flag} {} is a file this command reads: it would be overwritten",
+            out.display()
+        )));
+    }
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let probe = dir.join(format!(".phaserl-probe-{}", std::process::id()));
+    std::fs::File::create(&probe).map_err(|source| Error::Io {
+        path: format!("{flag} {}", out.display()),
+        source,
+    })?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
 /// Writes command output to standard output. A reader that has gone away (a closed pipe, as
 /// with `| head`) ends the program at once, quietly and successfully, as Unix tools do; any
 /// other write error ends it with one line and status 1.
@@ -437,7 +463,11 @@ mod tests {
         let names: Vec<&str> = cli.get_subcommands().map(|c| c.get_name()).collect();
         assert_eq!(names.len(), 12, "{names:?}");
         for sub in cli.get_subcommands() {
-            assert!(sub.get_about().is_some(), "{} has no description", sub.get_name());
+            assert!(
+                sub.get_about().is_some(),
+                "{} has no description",
+                sub.get_name()
+            );
         }
     }
 }

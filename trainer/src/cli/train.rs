@@ -36,6 +36,9 @@ pub(super) struct TrainArgs {
     /// checkpoint there yet, start from scratch.
     #[arg(long)]
     resume: bool,
+    /// Replace what OUT already holds (without it, or --resume, a non-empty OUT is refused).
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// Steps between checkpoints written to OUT/checkpoint.bin (0: none).
     #[arg(long, default_value_t = 10_000)]
     checkpoint_every: u64,
@@ -198,6 +201,7 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
         recurrent,
         frames,
     };
+    let _folder = run::RunFolder::claim(&a.out, a.resume, a.force)?;
     let (bar, on_episode) = training_progress(spec.dqn.steps, a.quiet, 100)?;
     let ck = run::Checkpointing {
         dir: &a.out,
@@ -374,6 +378,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
         threads: ac.threads,
         eval: periodic_eval(ac)?,
     };
+    let _folder = crate::experiments::run::RunFolder::claim(&a.out, a.resume, a.force)?;
     let total = protocol.total_steps(spec.short_steps);
     let (bar, on_episode) = training_progress(total, a.quiet, 20)?;
     let shown = bar.clone();

@@ -1,6 +1,6 @@
 //! One training run: what it trains on, and the files it leaves in its folder.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use phaserl_export::{Head, Provenance, Variant};
 use serde::{Deserialize, Serialize};
@@ -405,4 +405,78 @@ pub fn write_files(dir: &Path, episodes: &[EpisodeRecord], policy: &[u8]) -> Res
     })?;
     policy_file::write_atomic(&dir.join("log.csv"), episodes_csv(episodes).as_bytes())?;
     policy_file::write_atomic(&dir.join("policy.phrl"), policy)
+}
+
+/// A run folder claimed by one training process: created first (so an unwritable place fails
+/// before any step is trained), refused while another live process holds it (`OUT/.lock`, with
+/// that process's id), and refused when it already holds files unless the run resumes or is
+/// forced to replace them. The lock goes when the claim is dropped; one left by a killed process
+/// is taken over.
+#[derive(Debug)]
+pub struct RunFolder {
+    lock: PathBuf,
+}
+
+impl RunFolder {
+    /// Claims `dir` for a run (`resume`: continue what is there; `force`: replace it).
+    pub fn claim(dir: &Path, resume: bool, force: bool) -> Result<Self> {
+        let io = |path: &Path| {
+            let path = path.display().to_string();
+            move |source| Error::Io { path, source }
+        };
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let lock = dir.join(".lock");
+        let me = std::process::id();
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&lock)
+        {
+            Ok(mut f) => {
+                use std::io::Write as _;
+                write!(f, "{me}").map_err(io(&lock))?;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let owner = std::fs::read_to_string(&lock).unwrap_or_default();
+                let owner = owner.trim().parse::<u32>().ok();
+                if let Some(pid) = owner.filter(|&p| p != me)
+                    && Path::new(&format!("/proc/{pid}")).exists()
+                {
+                    return Err(Error::Usage(format!(
+                        "{} is in use by another phaserl (process {pid}); wait for it to end, or \
+                         remove {} if that process is not phaserl",
+                        dir.display(),
+                        lock.display()
+                    )));
+                }
+                // Left by a process that is gone (killed, say): this run takes it over.
+                std::fs::write(&lock, me.to_string()).map_err(io(&lock))?;
+            }
+            Err(e) => return Err(io(&lock)(e)),
+        }
+        let claim = RunFolder { lock };
+        if !resume && !force {
+            let held: Vec<String> = std::fs::read_dir(dir)
+                .map_err(io(dir))?
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n != ".lock")
+                .collect();
+            if !held.is_empty() {
+                return Err(Error::Usage(format!(
+                    "{} already holds a run ({}): add --resume to continue it, or --force to \
+                     replace it",
+                    dir.display(),
+                    held.join(", ")
+                )));
+            }
+        }
+        Ok(claim)
+    }
+}
+
+impl Drop for RunFolder {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.lock);
+    }
 }
