@@ -1256,3 +1256,57 @@ fn outputs_are_checked_before_the_work() {
         "{err}"
     );
 }
+
+/// Flags that would do nothing are refused, each naming what it is for.
+#[test]
+fn flags_that_would_do_nothing_are_refused() {
+    let p = tmp("nothing.phrl");
+    let ps = p.to_str().unwrap();
+    for (args, says) in [
+        (
+            &["eval", "--random", "--env", "freeway", "--p-wind", "0.3"][..],
+            "--p-wind and --directions: only for Flying with Wind, not --env freeway",
+        ),
+        (
+            &["eval", "--random", "--env", "wind", "--setting", "8:8,pi:0"],
+            "--setting: only for Freeway, not --env wind",
+        ),
+        (
+            &["eval", "--random", "--env", "hopper-v5", "--start", "5,0"],
+            "--start is a grid world's",
+        ),
+        (
+            &[
+                "init",
+                "--arch",
+                "3,2",
+                "--variant",
+                "np",
+                "--k",
+                "8",
+                "--out",
+                ps,
+            ],
+            "--k (control points) is for --variant phase",
+        ),
+        (
+            &["init", "--arch", "3,2", "--action-low", "-2", "--out", ps],
+            "--action-low and --action-high are an actor's",
+        ),
+    ] {
+        let err = fails_cleanly(&phaserl(args));
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert!(!p.exists());
+    // Their defaults still apply where they belong.
+    ok(&phaserl(&[
+        "eval",
+        "--random",
+        "--env",
+        "wind",
+        "--episodes",
+        "3",
+        "--start",
+        "5,0",
+    ]));
+}

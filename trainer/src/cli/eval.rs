@@ -41,6 +41,11 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
             check_output(flag, path, &inputs)?;
         }
     }
+    if a.task.env.body().is_some() && a.start.is_some() {
+        return Err(Error::Usage(
+            "--start is a grid world's start cell; a MuJoCo task starts from its own reset".into(),
+        ));
+    }
     let start = a.start;
     let spec = a.task.spec()?;
     let bytes = match (&a.policy, a.random) {

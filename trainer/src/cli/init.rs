@@ -10,9 +10,9 @@ pub(super) struct InitArgs {
     /// How the phase enters the network.
     #[arg(long, value_enum, default_value = "phase")]
     variant: VariantArg,
-    /// Control points of a `phase` network.
-    #[arg(long, default_value_t = 4)]
-    k: usize,
+    /// Control points of a `phase` network (default 4).
+    #[arg(long)]
+    k: Option<usize>,
     /// Seed of the initialisation.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -22,12 +22,12 @@ pub(super) struct InitArgs {
     /// Activation of the hidden layers.
     #[arg(long, value_enum, default_value = "relu")]
     hidden_activation: ActivationArg,
-    /// Action bounds of an actor (one value for every action dimension).
-    #[arg(long, default_value_t = -1.0, allow_hyphen_values = true)]
-    action_low: f32,
-    /// Upper action bound of an actor.
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    action_high: f32,
+    /// Lower action bound of an actor, for every action dimension (default -1).
+    #[arg(long, allow_hyphen_values = true)]
+    action_low: Option<f32>,
+    /// Upper action bound of an actor (default 1).
+    #[arg(long, allow_hyphen_values = true)]
+    action_high: Option<f32>,
     /// A phase estimator for the device, `HEIGHT,VELOCITY,N,LOW,HIGH`: the observation entries
     /// of height and vertical velocity, the number of phases and the two height thresholds.
     #[arg(long, value_name = "H,V,N,LOW,HIGH")]
@@ -55,15 +55,21 @@ pub(super) fn init(a: InitArgs) -> Result<()> {
     activations.push(last);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(a.seed);
     let outputs = a.arch[a.arch.len() - 1];
+    if head == Head::QValues && (a.action_low.is_some() || a.action_high.is_some()) {
+        return Err(Error::Usage(
+            "--action-low and --action-high are an actor's (add --head actor)".into(),
+        ));
+    }
+    let (action_low, action_high) = (a.action_low.unwrap_or(-1.0), a.action_high.unwrap_or(1.0));
     if head == Head::Actor
-        && !(a.action_low.is_finite() && a.action_high.is_finite() && a.action_low <= a.action_high)
+        && !(action_low.is_finite() && action_high.is_finite() && action_low <= action_high)
     {
         return Err(Error::Usage(format!(
-            "--action-low {} --action-high {}: the bounds must be finite with low <= high",
-            a.action_low, a.action_high
+            "--action-low {action_low} --action-high {action_high}: the bounds must be finite \
+             with low <= high"
         )));
     }
-    let (low, high) = (vec![a.action_low; outputs], vec![a.action_high; outputs]);
+    let (low, high) = (vec![action_low; outputs], vec![action_high; outputs]);
     let estimator = a.estimator.as_deref().map(parse_estimator).transpose()?;
     let meta = PolicyMeta {
         head,

@@ -194,7 +194,13 @@ fn parse_cell(s: &str) -> std::result::Result<(i32, i32), String> {
 }
 
 /// The phase variant a command-line choice and `k` stand for.
-fn variant_of(v: VariantArg, k: usize) -> Result<Variant> {
+fn variant_of(v: VariantArg, k: Option<usize>) -> Result<Variant> {
+    if k.is_some() && !matches!(v, VariantArg::Phase) {
+        return Err(Error::Usage(
+            "--k (control points) is for --variant phase".into(),
+        ));
+    }
+    let k = k.unwrap_or(4);
     Ok(match v {
         VariantArg::Np => Variant::NoPhase,
         VariantArg::Ip => Variant::InputPhase,
@@ -209,7 +215,7 @@ fn variant_of(v: VariantArg, k: usize) -> Result<Variant> {
     })
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum EnvArg {
     /// Freeway On-Ramp (cyclic reward); see --setting.
     Freeway,
@@ -230,6 +236,16 @@ impl EnvArg {
             EnvArg::HopperV5 => Some(crate::envs::Body::Hopper),
             EnvArg::Walker2dV5 => Some(crate::envs::Body::Walker2d),
             EnvArg::Freeway | EnvArg::Wind => None,
+        }
+    }
+
+    /// The name `--env` takes.
+    fn name(self) -> &'static str {
+        match self {
+            EnvArg::Freeway => "freeway",
+            EnvArg::Wind => "wind",
+            EnvArg::HopperV5 => "hopper-v5",
+            EnvArg::Walker2dV5 => "walker2d-v5",
         }
     }
 }
@@ -263,30 +279,41 @@ struct EnvArgs {
     /// The task.
     #[arg(long, value_enum)]
     env: EnvArg,
-    /// Freeway reward setting omega1:omega2,phi1:phi2.
-    #[arg(long, default_value = "8:8,pi:0")]
-    setting: String,
-    /// Flying with Wind: probability that the wind pushes.
-    #[arg(long, default_value_t = 0.6)]
-    p_wind: f32,
-    /// Flying with Wind: number of wind directions.
-    #[arg(long, default_value_t = 8)]
-    directions: u32,
+    /// Freeway reward setting omega1:omega2,phi1:phi2 (default 8:8,pi:0).
+    #[arg(long)]
+    setting: Option<String>,
+    /// Flying with Wind: probability that the wind pushes (default 0.6).
+    #[arg(long)]
+    p_wind: Option<f32>,
+    /// Flying with Wind: number of wind directions (default 8).
+    #[arg(long)]
+    directions: Option<u32>,
 }
 
 impl EnvArgs {
     fn spec(&self) -> Result<crate::experiments::run::EnvSpec> {
         use crate::experiments::run::EnvSpec;
+        let not_for = |flag: &str, task: &str| {
+            Err(Error::Usage(format!(
+                "{flag}: only for {task}, not --env {}",
+                self.env.name()
+            )))
+        };
+        if self.env != EnvArg::Freeway && self.setting.is_some() {
+            return not_for("--setting", "Freeway");
+        }
+        if self.env != EnvArg::Wind && (self.p_wind.is_some() || self.directions.is_some()) {
+            return not_for("--p-wind and --directions", "Flying with Wind");
+        }
         Ok(match self.env {
             EnvArg::Freeway => {
-                crate::envs::FreewaySetting::parse(&self.setting)?;
-                EnvSpec::Freeway {
-                    setting: self.setting.clone(),
-                }
+                let setting = self.setting.clone().unwrap_or_else(|| "8:8,pi:0".into());
+                crate::envs::FreewaySetting::parse(&setting)?;
+                EnvSpec::Freeway { setting }
             }
             EnvArg::Wind => EnvSpec::Wind {
-                p_wind: self.p_wind,
-                directions: self.directions,
+                p_wind: self.p_wind.unwrap_or(0.6),
+                directions: self.directions.unwrap_or(8),
             },
             EnvArg::HopperV5 | EnvArg::Walker2dV5 => EnvSpec::Locomotion {
                 body: self

@@ -12,9 +12,9 @@ pub(super) struct TrainArgs {
     /// How the phase enters the network.
     #[arg(long, value_enum, default_value = "phase")]
     variant: VariantArg,
-    /// Control points of a `phase` network.
-    #[arg(long, default_value_t = 4)]
-    k: usize,
+    /// Control points of a `phase` network (default 4).
+    #[arg(long)]
+    k: Option<usize>,
     /// Seed of everything random in the run.
     #[arg(long, default_value_t = 1)]
     seed: u64,
