@@ -1310,3 +1310,35 @@ fn flags_that_would_do_nothing_are_refused() {
         "5,0",
     ]));
 }
+
+/// With standard error not a terminal (here, a pipe), `train` reports its progress as lines,
+/// one at every tenth of the run, instead of a bar nobody sees.
+#[test]
+fn progress_is_lines_when_not_a_terminal() {
+    let out = tmp("progress-lines");
+    let o = phaserl(&[
+        "train",
+        "--env",
+        "wind",
+        "--steps",
+        "3000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("step ")).collect();
+    // A line at the first episode end past each tenth (long episodes can span several).
+    assert!((3..=10).contains(&lines.len()), "{err}");
+    let steps: Vec<u64> = lines
+        .iter()
+        .map(|l| l[5..l.find('/').unwrap()].parse().unwrap())
+        .collect();
+    assert!(steps.windows(2).all(|w| w[0] / 300 < w[1] / 300), "{err}");
+    assert!(
+        lines
+            .iter()
+            .all(|l| l.contains("/3000: ") && l.contains("mean return")),
+        "{err}"
+    );
+}

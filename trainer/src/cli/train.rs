@@ -225,7 +225,9 @@ fn print_wrote(out: &std::path::Path, episodes: usize) {
 }
 
 /// A training progress bar over `total` steps (hidden with `--quiet`) and the callback that
-/// moves it after every episode, showing the mean return of the last `window` episodes.
+/// moves it after every episode, showing the mean return of the last `window` episodes. When
+/// standard error is not a terminal (a log file, a batch job), where a bar would not show, the
+/// same facts go there as a line at every tenth of the run.
 fn training_progress(
     total: u64,
     quiet: bool,
@@ -245,6 +247,9 @@ fn training_progress(
     );
     let shown = bar.clone();
     let mut recent = std::collections::VecDeque::new();
+    let lines = !quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let tenth = total.div_ceil(10).max(1);
+    let mut next_line = tenth;
     let on_episode = move |e: &crate::algos::dqn::EpisodeRecord| {
         recent.push_back(e.ret);
         if recent.len() > window {
@@ -252,10 +257,15 @@ fn training_progress(
         }
         shown.set_position(e.env_step);
         let mean = recent.iter().sum::<f32>() / recent.len() as f32;
-        shown.set_message(format!(
+        let facts = format!(
             "{} episodes, mean return (last {window}) {mean:.1}",
             e.index + 1
-        ));
+        );
+        if lines && e.env_step >= next_line {
+            eprintln!("step {}/{total}: {facts}", e.env_step);
+            next_line = (e.env_step / tenth + 1) * tenth;
+        }
+        shown.set_message(facts);
     };
     Ok((bar, on_episode))
 }
