@@ -280,27 +280,20 @@ impl<'a> PolicyFile<'a> {
     }
 }
 
+/// Bytes postcard writes for `value`.
+fn postcard_len<T: serde::Serialize>(value: &T) -> Result<usize> {
+    postcard::serialize_with_flavor(value, postcard::ser_flavors::Size::default())
+        .map_err(|_| Error::HeaderDecode)
+}
+
 /// Header bytes: the header, then for version 4 the weight encoding.
 fn header_len(header: &Header<'_>, encoding: WeightEncoding) -> Result<usize> {
-    let size = |v: &dyn erased::Size| v.size().ok_or(Error::HeaderDecode);
-    let h = size(header)?;
+    let h = postcard_len(header)?;
     Ok(if encoding == WeightEncoding::F32 {
         h
     } else {
-        h + size(&encoding)?
+        h + postcard_len(&encoding)?
     })
-}
-
-/// Postcard sizes without naming each type's serializer.
-mod erased {
-    pub(super) trait Size {
-        fn size(&self) -> Option<usize>;
-    }
-    impl<T: serde::Serialize> Size for T {
-        fn size(&self) -> Option<usize> {
-            postcard::serialize_with_flavor(self, postcard::ser_flavors::Size::default()).ok()
-        }
-    }
 }
 
 /// Bytes that [`encode`] writes for `header` and a payload of `payload_floats` values.

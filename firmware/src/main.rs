@@ -35,11 +35,10 @@ const RELOAD: u32 = 0x00ff_ffff;
 
 /// Ticks elapsed while `f` runs (at most `RELOAD`, which is hundreds of millions of
 /// instructions), with SysTick free-running on the processor clock.
-fn ticks<R>(syst: &SYST, f: impl FnOnce() -> R) -> (R, u32) {
+fn ticks<R>(f: impl FnOnce() -> R) -> (R, u32) {
     let start = SYST::get_current();
     let r = f();
     let end = SYST::get_current();
-    let _ = syst;
     (r, start.wrapping_sub(end) & RELOAD)
 }
 
@@ -53,9 +52,9 @@ fn known_loop(n: u32) {
 }
 
 /// Instructions per SysTick tick, from a loop of two million instructions.
-fn calibrate(syst: &SYST) -> u32 {
+fn calibrate() -> u32 {
     const TURNS: u32 = 1_000_000;
-    let ((), t) = ticks(syst, || known_loop(TURNS));
+    let ((), t) = ticks(|| known_loop(TURNS));
     (2 * TURNS + t / 2) / t.max(1)
 }
 
@@ -125,7 +124,6 @@ fn replay_case(case: &Case, ws: &mut Workspace<WIDTH>, state: &mut [f32; STATE])
 /// phase 1 (not zeros: software floating point takes shortcuts on zeros).
 fn measure_case(
     case: &Case,
-    syst: &SYST,
     per_tick: u32,
     ws: &mut Workspace<WIDTH>,
     state: &mut [f32; STATE],
@@ -161,7 +159,7 @@ fn measure_case(
         let d = policy.step_with(ws, state, obs, phase)?;
         Ok::<_, phaserl_runtime::Error>(d.outputs.first().map_or(0, |v| v.to_bits()))
     };
-    let ((result, used), t) = ticks(syst, || measure_stack(|| act(ws, state)));
+    let ((result, used), t) = ticks(|| measure_stack(|| act(ws, state)));
     match result {
         Ok(first_output) => {
             hprintln!(
@@ -188,7 +186,7 @@ fn main() -> ! {
     p.SYST.set_reload(RELOAD);
     p.SYST.clear_current();
     p.SYST.enable_counter();
-    let per_tick = calibrate(&p.SYST);
+    let per_tick = calibrate();
     let ws = cortex_m::singleton!(: Workspace<WIDTH> = Workspace::new()).unwrap();
     let state = cortex_m::singleton!(: [f32; STATE] = [0.0; STATE]).unwrap();
     hprintln!(
@@ -200,7 +198,7 @@ fn main() -> ! {
     let mut ok = true;
     for case in CASES {
         ok &= replay_case(case, ws, state);
-        ok &= measure_case(case, &p.SYST, per_tick, ws, state);
+        ok &= measure_case(case, per_tick, ws, state);
     }
     hprintln!("{}", if ok { "all replays exact" } else { "FAILED" });
     debug::exit(if ok {

@@ -2,29 +2,15 @@
 //! kind, even where an activation would hide it (`relu(NaN)` is 0, `tanh(inf)` and
 //! `sigmoid(inf)` are 1): crafted policies whose weights (about 3e38) overflow f32.
 
-use phaserl_export::{
-    Activation, DenseSpec, GruSpec, Head, Header, Interpolation, LayerSpec, Layout, Provenance,
-    Variant, encode_to_vec,
-};
+mod common;
+
+use common::{VARIANTS, dense, header};
+use phaserl_export::{Activation, GruSpec, LayerSpec, Layout, Variant, encode_to_vec};
 use phaserl_runtime::{Error, Policy, RecurrentState, Workspace};
 
 /// A Q policy of `variant` with these layers, every weight and bias `value`.
 fn policy(variant: Variant, layers: &[LayerSpec], value: f32) -> Vec<u8> {
-    let header = Header {
-        variant,
-        head: Head::QValues,
-        observation_dim: 3,
-        observation_norm: false,
-        layers: layers.iter().copied().collect(),
-        estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "init",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
-    };
+    let header = header(variant, layers);
     let layout = Layout::of(&header).unwrap();
     // Alternate signs, so that sums of huge terms overflow to both infinities and meet as NaN.
     let payload: Vec<f32> = (0..layout.len)
@@ -32,29 +18,6 @@ fn policy(variant: Variant, layers: &[LayerSpec], value: f32) -> Vec<u8> {
         .collect();
     encode_to_vec(&header, &payload).unwrap()
 }
-
-fn dense(inputs: u32, outputs: u32, activation: Activation) -> LayerSpec {
-    LayerSpec::Dense(DenseSpec {
-        inputs,
-        outputs,
-        activation,
-    })
-}
-
-const VARIANTS: [Variant; 6] = [
-    Variant::NoPhase,
-    Variant::InputPhase,
-    Variant::InputSinCos,
-    Variant::Functioned { control_points: 4 },
-    Variant::Table {
-        samples: 8,
-        interpolation: Interpolation::Nearest,
-    },
-    Variant::Table {
-        samples: 8,
-        interpolation: Interpolation::Linear,
-    },
-];
 
 fn act(bytes: &[u8]) -> Result<Vec<f32>, Error> {
     let mut ws = Box::new(Workspace::<64>::new());

@@ -3,41 +3,18 @@
 //! weights widen exactly and the sums keep their order); an i8 row is its integer sum times the
 //! row's scale plus the bias, in that order.
 
+mod common;
+
+use common::{VARIANTS, dense, header};
 use phaserl_export::{
-    Activation, DenseSpec, GruSpec, Head, Header, Interpolation, LayerSpec, Layout, PolicyFile,
-    Provenance, Variant, WeightEncoding, encode_to_vec, encode_to_vec_with,
+    Activation, GruSpec, Header, LayerSpec, Layout, PolicyFile, Variant, WeightEncoding,
+    encode_to_vec, encode_to_vec_with,
 };
 use phaserl_runtime::{Policy, RecurrentState, Workspace};
-
-fn header(variant: Variant, layers: &[LayerSpec]) -> Header<'static> {
-    Header {
-        variant,
-        head: Head::QValues,
-        observation_dim: 3,
-        observation_norm: false,
-        layers: layers.iter().copied().collect(),
-        estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "init",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
-    }
-}
 
 fn payload(h: &Header<'_>) -> Vec<f32> {
     let n = Layout::of(h).unwrap().len;
     (0..n).map(|i| ((i as f32) * 0.731).sin() * 0.6).collect()
-}
-
-fn dense(inputs: u32, outputs: u32, activation: Activation) -> LayerSpec {
-    LayerSpec::Dense(DenseSpec {
-        inputs,
-        outputs,
-        activation,
-    })
 }
 
 /// The outputs of three steps of `bytes` at a few phases (the state carries over).
@@ -53,21 +30,6 @@ fn run(bytes: &[u8]) -> Vec<u32> {
     }
     out
 }
-
-const VARIANTS: [Variant; 6] = [
-    Variant::NoPhase,
-    Variant::InputPhase,
-    Variant::InputSinCos,
-    Variant::Functioned { control_points: 4 },
-    Variant::Table {
-        samples: 8,
-        interpolation: Interpolation::Nearest,
-    },
-    Variant::Table {
-        samples: 8,
-        interpolation: Interpolation::Linear,
-    },
-];
 
 /// Widths that leave a tail after the eight-lane blocks and after the row groups.
 fn networks(extra: u32) -> [Vec<LayerSpec>; 2] {
@@ -87,35 +49,39 @@ fn networks(extra: u32) -> [Vec<LayerSpec>; 2] {
     ]
 }
 
-#[test]
-fn f16_acts_exactly_as_its_decoded_f32_weights() {
+/// For every variant and network: the policy in `encoding`, and the f32 policy holding its
+/// decoded weights.
+fn with_decoded_twins(encoding: WeightEncoding) -> Vec<(String, Vec<u8>, Vec<u8>)> {
+    let mut twins = Vec::new();
     for variant in VARIANTS {
         for layers in networks(variant.extra_inputs() as u32) {
             let h = header(variant, &layers);
-            let f16 = encode_to_vec_with(&h, &payload(&h), WeightEncoding::F16).unwrap();
-            let decoded: Vec<f32> = PolicyFile::parse(&f16).unwrap().values().collect();
+            let quantized = encode_to_vec_with(&h, &payload(&h), encoding).unwrap();
+            let decoded: Vec<f32> = PolicyFile::parse(&quantized).unwrap().values().collect();
             let f32 = encode_to_vec(&h, &decoded).unwrap();
-            assert_eq!(run(&f16), run(&f32), "{variant:?} {layers:?}");
+            twins.push((format!("{variant:?} {layers:?}"), quantized, f32));
         }
+    }
+    twins
+}
+
+#[test]
+fn f16_acts_exactly_as_its_decoded_f32_weights() {
+    for (case, f16, f32) in with_decoded_twins(WeightEncoding::F16) {
+        assert_eq!(run(&f16), run(&f32), "{case}");
     }
 }
 
 #[test]
 fn i8_is_close_to_its_decoded_f32_weights() {
-    for variant in VARIANTS {
-        for layers in networks(variant.extra_inputs() as u32) {
-            let h = header(variant, &layers);
-            let i8 = encode_to_vec_with(&h, &payload(&h), WeightEncoding::I8).unwrap();
-            let decoded: Vec<f32> = PolicyFile::parse(&i8).unwrap().values().collect();
-            let f32 = encode_to_vec(&h, &decoded).unwrap();
-            for (a, b) in run(&i8).into_iter().zip(run(&f32)) {
-                let (a, b) = (f32::from_bits(a), f32::from_bits(b));
-                // Only the rounding differs: `scale * sum(q x)` against `sum((q scale) x)`.
-                assert!(
-                    (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
-                    "{variant:?}: {a} vs {b}"
-                );
-            }
+    for (case, i8, f32) in with_decoded_twins(WeightEncoding::I8) {
+        for (a, b) in run(&i8).into_iter().zip(run(&f32)) {
+            let (a, b) = (f32::from_bits(a), f32::from_bits(b));
+            // Only the rounding differs: `scale * sum(q x)` against `sum((q scale) x)`.
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                "{case}: {a} vs {b}"
+            );
         }
     }
 }

@@ -3,7 +3,7 @@
 //! the runtime: bytes, time per action, and how far outputs and actions move.
 
 use phaserl_export::{Log, WeightEncoding};
-use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
+use phaserl_runtime::{Action, Decision, Observation, Policy, SliceWorkspace};
 use serde::Serialize;
 
 use super::{BenchArgs, emit, median_rate};
@@ -23,28 +23,54 @@ struct Answer {
     action: std::result::Result<Vec<f32>, usize>,
 }
 
-/// Runs `bytes` over every input in order (zeroing a recurrent state where the log did).
-fn answers(bytes: &[u8], inputs: &[Input]) -> Result<Vec<Answer>> {
-    let policy = Policy::from_bytes(bytes)?;
-    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
-    let mut state = vec![0.0f32; policy.network().state_len()];
-    inputs
-        .iter()
-        .map(|i| {
-            if i.reset {
-                state.fill(0.0);
-            }
-            let mut ws = SliceWorkspace::new(&mut memory);
-            let d = policy.step_with(&mut ws, &mut state, Observation::Values(&i.obs), i.phase)?;
-            Ok(Answer {
-                outputs: d.outputs.to_vec(),
-                action: match d.action {
-                    Action::Continuous(a) => Ok(a.to_vec()),
-                    Action::Discrete(k) => Err(k),
-                },
-            })
+/// A policy with its own buffers, stepped over logged inputs as a device would.
+struct Runner<'a> {
+    policy: Policy<'a>,
+    memory: Vec<f32>,
+    state: Vec<f32>,
+}
+
+impl<'a> Runner<'a> {
+    fn new(bytes: &'a [u8]) -> Result<Self> {
+        let policy = Policy::from_bytes(bytes)?;
+        let memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+        let state = vec![0.0f32; policy.network().state_len()];
+        Ok(Runner {
+            policy,
+            memory,
+            state,
         })
-        .collect()
+    }
+
+    /// The decision at `input` (the recurrent state zeroed first where the log did), read by
+    /// `read` while it lives in the buffers.
+    fn step<R>(&mut self, input: &Input, read: impl FnOnce(&Decision<'_>) -> R) -> Result<R> {
+        if input.reset {
+            self.state.fill(0.0);
+        }
+        let mut ws = SliceWorkspace::new(&mut self.memory);
+        let obs = Observation::Values(&input.obs);
+        let d = self
+            .policy
+            .step_with(&mut ws, &mut self.state, obs, input.phase)?;
+        Ok(read(&d))
+    }
+
+    /// What the policy answers at every input, in order.
+    fn answers(&mut self, inputs: &[Input]) -> Result<Vec<Answer>> {
+        inputs
+            .iter()
+            .map(|i| {
+                self.step(i, |d| Answer {
+                    outputs: d.outputs.to_vec(),
+                    action: match d.action {
+                        Action::Continuous(a) => Ok(a.to_vec()),
+                        Action::Discrete(k) => Err(k),
+                    },
+                })
+            })
+            .collect()
+    }
 }
 
 #[derive(Serialize)]
@@ -100,7 +126,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
     if inputs.is_empty() {
         return Err(Error::Usage(format!("{} has no steps", log_path.display())));
     }
-    let base = answers(&reference, &inputs)?;
+    let base = Runner::new(&reference)?.answers(&inputs)?;
     if !a.json {
         crate::cli::outln!(
             "Quantized weights of {} on the {} steps of {}, {} timing rounds of 1000 actions",
@@ -116,7 +142,8 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
     }
     for encoding in [WeightEncoding::F32, WeightEncoding::F16, WeightEncoding::I8] {
         let bytes = policy_file::reencode(&reference, encoding)?;
-        let got = answers(&bytes, &inputs)?;
+        let mut runner = Runner::new(&bytes)?;
+        let got = runner.answers(&inputs)?;
         let (max_output_error, mean_output_error) = errors(
             got.iter()
                 .zip(&base)
@@ -143,9 +170,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
             .collect();
         let greedy_agreement = (!discrete.is_empty())
             .then(|| discrete.iter().filter(|&&x| x).count() as f64 / discrete.len() as f64);
-        let p = Policy::from_bytes(&bytes)?;
-        let mut memory = vec![0.0f32; 2 * p.network().required_capacity()];
-        let mut state = vec![0.0f32; p.network().state_len()];
+        let weight_bytes = runner.policy.network().file().payload().len();
         let mut i = 0;
         let rate = median_rate(
             a.rounds,
@@ -154,17 +179,15 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
             |_| {
                 let input = &inputs[i % inputs.len()];
                 i += 1;
-                let mut ws = SliceWorkspace::new(&mut memory);
-                let obs = Observation::Values(&input.obs);
-                let d = p.step_with(&mut ws, &mut state, obs, input.phase)?;
-                std::hint::black_box(d.outputs[0]);
-                Ok(())
+                runner.step(input, |d| {
+                    std::hint::black_box(d.outputs[0]);
+                })
             },
         )?;
         let row = Row {
             weights: encoding.name(),
             file_bytes: bytes.len(),
-            weight_bytes: p.network().file().payload().len(),
+            weight_bytes,
             us_per_action: 1e6 / rate,
             steps: inputs.len(),
             max_output_error,
