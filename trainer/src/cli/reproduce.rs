@@ -106,7 +106,7 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     }
     let finished = tables::collect(&dir, &runs)?;
     let results = results_dir(&a, &dir)?;
-    let mut header = format!("Made by {}.", made_by(&a, &dir, start));
+    let mut header = format!("Made by {}.", made_by(&a, &dir, start, 0));
     let mut curves_md = String::from("\n## Learning curves\n\n");
     for (row, env) in table.rows().iter().enumerate() {
         for &family in &families {
@@ -203,16 +203,30 @@ fn results_dir(a: &ReproduceArgs, dir: &std::path::Path) -> Result<PathBuf> {
 }
 
 /// A table's provenance: "`phaserl ARGS` on MACHINE (wall time), DATE; runs in `DIR`".
-fn made_by(a: &ReproduceArgs, dir: &std::path::Path, start: std::time::Instant) -> String {
+/// `done_before` counts the runs that were finished before this invocation started: a resumed
+/// sweep's wall time is this invocation's alone, and the line says so rather than pass it off
+/// as the sweep's.
+fn made_by(
+    a: &ReproduceArgs,
+    dir: &std::path::Path,
+    start: std::time::Instant,
+    done_before: usize,
+) -> String {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    let secs = start.elapsed().as_secs_f64();
     format!(
         "`phaserl {}` on {} ({}), {}; runs in `{}`",
         args.join(" "),
         machine(),
         if a.collect.is_some() {
             "collected from finished runs".to_owned()
+        } else if done_before > 0 {
+            format!(
+                "wall time of this invocation {secs:.0} s; {done_before} runs had finished \
+                 before it started"
+            )
         } else {
-            format!("wall time {:.0} s", start.elapsed().as_secs_f64())
+            format!("wall time {secs:.0} s")
         },
         format_date(),
         dir.display()
@@ -287,18 +301,18 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     let start = std::time::Instant::now();
+    let done_before = runs
+        .iter()
+        .filter(|p| dir.join(&p.folder).join("eval.json").exists())
+        .count();
     if a.collect.is_none() {
-        let done = runs
-            .iter()
-            .filter(|p| dir.join(&p.folder).join("eval.json").exists())
-            .count();
-        let bar = runs_bar(runs.len(), done)?;
+        let bar = runs_bar(runs.len(), done_before)?;
         sweep.execute_all(&dir, &runs, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
     let finished = table3::collect(&dir, &runs)?;
     let results = results_dir(&a, &dir)?;
-    let command = made_by(&a, &dir, start);
+    let command = made_by(&a, &dir, start, done_before);
     let mut md = table3::markdown(&sweep, &runs, &finished, &command);
     md.push_str(&table3::statistics_markdown(&sweep, &runs, &finished));
     let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
