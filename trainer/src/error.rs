@@ -21,6 +21,10 @@ pub enum Error {
     /// A training checkpoint could not be written, read, or does not fit the run.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// A user's own environment failed in a reset or a step (a Python exception, say); the run
+    /// stops with it.
+    #[error("environment: {0}")]
+    Environment(String),
     /// MuJoCo could not load a model or allocate its data.
     #[error("MuJoCo: {0}")]
     Simulator(String),

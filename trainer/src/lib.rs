@@ -7,9 +7,12 @@
 #![warn(missing_docs)]
 
 pub mod algos;
+#[cfg(feature = "mujoco")]
 pub mod bench;
 pub mod checkpoint;
+#[cfg(feature = "mujoco")]
 pub mod cli;
+pub mod describe;
 pub mod envs;
 mod error;
 pub mod experiments;

@@ -92,3 +92,29 @@ impl Recorder {
         self.writer.into_bytes()
     }
 }
+
+/// What a replay's first mismatch was, in words (`phaserl replay` and the Python package's
+/// `replay` say it alike).
+pub fn difference_text(difference: &phaserl_runtime::Difference) -> String {
+    use phaserl_runtime::Difference;
+    match *difference {
+        Difference::Output {
+            index,
+            logged,
+            replayed,
+        } => format!(
+            "output {index}: logged {logged:#010x} ({}), replayed {replayed:#010x} ({})",
+            f32::from_bits(logged),
+            f32::from_bits(replayed)
+        ),
+        Difference::Action => "the action (the outputs agree)".to_owned(),
+        Difference::Phase { logged, replayed } => format!(
+            "the estimated phase: logged {}, the estimator gives {}",
+            f32::from_bits(logged),
+            f32::from_bits(replayed)
+        ),
+        Difference::Refused(e) => format!("the runtime refuses the logged inputs: {e}"),
+        Difference::Undecodable => "the step's bytes cannot be decoded".to_owned(),
+        _ => "unknown difference".to_owned(),
+    }
+}

@@ -1287,7 +1287,7 @@ fn flags_that_would_do_nothing_are_refused() {
                 "--out",
                 ps,
             ],
-            "--k (control points) is for --variant phase",
+            "k (control points) is for the phase variant",
         ),
         (
             &["init", "--arch", "3,2", "--action-low", "-2", "--out", ps],

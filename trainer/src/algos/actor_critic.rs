@@ -13,7 +13,7 @@ use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::dqn::EpisodeRecord;
 use crate::algos::noise::{Exploration, Noise};
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
-use crate::envs::{ActionSpace, Environment};
+use crate::envs::{ActionSpace, Environment, checked};
 use crate::nn::{MlpCache, Par, pair};
 use crate::policy_file::{self, PolicyMeta};
 use crate::{Error, Result};
@@ -157,6 +157,7 @@ impl ActorCriticTraining {
             par,
         };
         env.reset(Some(seed));
+        checked(env)?;
         t.current.start_phase = env.phase();
         Ok(t)
     }
@@ -268,6 +269,7 @@ impl ActorCriticTraining {
                 *e = to_bounds(y, l, h);
             }
             let step = env.step(Action::Continuous(&env_action));
+            checked(env)?;
             self.replay.push(Transition {
                 obs: &obs,
                 phase,
@@ -292,6 +294,7 @@ impl ActorCriticTraining {
                     on_episode(e);
                 }
                 env.reset(None);
+                checked(env)?;
                 self.noise.reset();
                 self.current.start_phase = env.phase();
             }

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Result;
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
-use crate::envs::{ActionSpace, Environment};
+use crate::envs::{ActionSpace, Environment, checked};
 use crate::nn::{Adam, Mlp, MlpCache, Par};
 use crate::policy_file::{self, PolicyMeta};
 
@@ -308,6 +308,7 @@ impl<A: QAgent> DqnTraining<A> {
         let mut agent = make(env.observation_dim(), actions, &mut rng)?;
         let replay = ReplayBuffer::new(agent.config().replay, env.observation_dim(), 1);
         env.reset(Some(seed ^ 0x9e37_79b9_7f4a_7c15));
+        checked(env)?;
         agent.begin_episode();
         Ok(DqnTraining {
             agent,
@@ -358,6 +359,7 @@ impl<A: QAgent> DqnTraining<A> {
                 self.agent.greedy(&self.obs, phase)?
             };
             let s = env.step(Action::Discrete(a));
+            checked(env)?;
             self.replay.push(Transition {
                 obs: &self.obs,
                 phase,
@@ -382,6 +384,7 @@ impl<A: QAgent> DqnTraining<A> {
                 self.episode += 1;
                 (self.episode_steps, self.episode_return) = (0, 0.0);
                 env.reset(None);
+                checked(env)?;
                 self.agent.begin_episode();
                 self.start_phase = env.phase();
             }

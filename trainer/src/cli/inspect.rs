@@ -11,92 +11,6 @@ pub(super) struct InspectArgs {
     json: bool,
 }
 
-/// `weights[control point][out][in]` of one weight set.
-type Weights = Vec<Vec<Vec<f32>>>;
-
-#[derive(Serialize)]
-#[serde(tag = "kind", rename_all = "lowercase")]
-enum LayerJson {
-    Dense {
-        #[serde(rename = "in")]
-        inputs: u32,
-        out: u32,
-        activation: &'static str,
-        weights: Weights,
-        bias: Vec<Vec<f32>>,
-    },
-    /// Each `w*` is `[control point][hidden][hidden + in]`, acting on `[h, x]`.
-    Gru {
-        #[serde(rename = "in")]
-        inputs: u32,
-        hidden: u32,
-        wz: Weights,
-        wr: Weights,
-        wh: Weights,
-        bz: Vec<Vec<f32>>,
-        br: Vec<Vec<f32>>,
-        bh: Vec<Vec<f32>>,
-    },
-}
-
-/// A layer's name in summaries and in `activations`: its activation, or `gru`.
-fn layer_name(l: &LayerSpec) -> &'static str {
-    match l {
-        LayerSpec::Dense(d) => d.activation.name(),
-        LayerSpec::Gru(_) => "gru",
-    }
-}
-
-#[derive(Serialize)]
-struct NormJson {
-    mean: Vec<f32>,
-    std: Vec<f32>,
-}
-
-#[derive(Serialize)]
-struct BoundsJson {
-    low: Vec<f32>,
-    high: Vec<f32>,
-}
-
-#[derive(Serialize)]
-struct EstimatorJson {
-    height_index: u32,
-    velocity_index: u32,
-    phases: u32,
-    low: f32,
-    high: f32,
-}
-
-#[derive(Serialize)]
-struct ProvenanceJson<'a> {
-    environment: &'a str,
-    algorithm: &'a str,
-    variant: &'static str,
-    seed: u64,
-    training_steps: u64,
-    trainer_version: &'a str,
-}
-
-#[derive(Serialize)]
-struct InspectJson<'a> {
-    format_version: u16,
-    /// How the weights are stored: `f32`, `f16` or `i8` (`i8` weights are shown decoded).
-    weights: &'static str,
-    variant: &'static str,
-    k: usize,
-    head: &'static str,
-    observation_dim: u32,
-    activations: Vec<&'static str>,
-    layers: Vec<LayerJson>,
-    obs_norm: Option<NormJson>,
-    action_bounds: Option<BoundsJson>,
-    estimator: Option<EstimatorJson>,
-    provenance: ProvenanceJson<'a>,
-    crc32: u32,
-    bytes: usize,
-}
-
 /// `s` with its control characters escaped (`\n`, `\u{1b}`, ...): a file's strings must not
 /// move the cursor or recolour a terminal.
 fn printable(s: &str) -> String {
@@ -108,20 +22,6 @@ fn printable(s: &str) -> String {
                 c.to_string()
             }
         })
-        .collect()
-}
-
-fn head_name(h: Head) -> &'static str {
-    match h {
-        Head::QValues => "q",
-        Head::Actor => "actor",
-    }
-}
-
-fn rows(v: impl Iterator<Item = f32>, width: usize) -> Vec<Vec<f32>> {
-    v.collect::<Vec<_>>()
-        .chunks(width.max(1))
-        .map(<[f32]>::to_vec)
         .collect()
 }
 
@@ -150,7 +50,7 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
         );
         outln!(
             "  head {}, observation {} values{}",
-            head_name(h.head),
+            crate::describe::head_name(h.head),
             h.observation_dim,
             if h.observation_norm {
                 " (normalised)"
@@ -162,7 +62,7 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
             .chain(
                 h.layers
                     .iter()
-                    .map(|l| format!("{} {}", l.outputs(), layer_name(l))),
+                    .map(|l| format!("{} {}", l.outputs(), crate::describe::layer_name(l))),
             )
             .collect();
         outln!("  layers {}", widths.join(" -> "));
@@ -192,82 +92,6 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let layout = file.layout();
-    let layers = h
-        .layers
-        .iter()
-        .zip(&layout.layers)
-        .map(|(spec, l)| {
-            let (inputs, outputs) = (spec.inputs(), spec.outputs());
-            let weights = |g: &phaserl_export::GateLayout, cols: usize| -> Weights {
-                rows(file.weights(g).iter(), outputs * cols)
-                    .into_iter()
-                    .map(|cp| cp.chunks(cols).map(<[f32]>::to_vec).collect())
-                    .collect()
-            };
-            match (spec, l) {
-                (LayerSpec::Gru(g), LayerLayout::Gru { z, r, h }) => {
-                    let cols = outputs + inputs;
-                    LayerJson::Gru {
-                        inputs: g.inputs,
-                        hidden: g.hidden,
-                        wz: weights(z, cols),
-                        wr: weights(r, cols),
-                        wh: weights(h, cols),
-                        bz: rows(file.array(&z.bias).iter(), outputs),
-                        br: rows(file.array(&r.bias).iter(), outputs),
-                        bh: rows(file.array(&h.bias).iter(), outputs),
-                    }
-                }
-                (_, LayerLayout::Dense(g) | LayerLayout::Gru { z: g, .. }) => LayerJson::Dense {
-                    inputs: inputs as u32,
-                    out: outputs as u32,
-                    activation: layer_name(spec),
-                    weights: weights(g, inputs),
-                    bias: rows(file.array(&g.bias).iter(), outputs),
-                },
-            }
-        })
-        .collect();
-    let vec_of = |r: &Option<std::ops::Range<usize>>| {
-        r.as_ref().map(|r| file.array(r).iter().collect::<Vec<_>>())
-    };
-    let out = InspectJson {
-        format_version: file.version(),
-        weights: file.encoding().name(),
-        variant: h.variant.name(),
-        k,
-        head: head_name(h.head),
-        observation_dim: h.observation_dim,
-        activations: h.layers.iter().map(layer_name).collect(),
-        layers,
-        obs_norm: vec_of(&layout.observation_mean)
-            .zip(vec_of(&layout.observation_std))
-            .map(|(mean, std)| NormJson { mean, std }),
-        action_bounds: vec_of(&layout.action_low)
-            .zip(vec_of(&layout.action_high))
-            .map(|(low, high)| BoundsJson { low, high }),
-        estimator: h.estimator.map(|e| EstimatorJson {
-            height_index: e.height_index,
-            velocity_index: e.velocity_index,
-            phases: e.phases,
-            low: e.low,
-            high: e.high,
-        }),
-        provenance: ProvenanceJson {
-            environment: h.provenance.environment,
-            algorithm: h.provenance.algorithm,
-            variant: h.variant.name(),
-            seed: h.provenance.seed,
-            training_steps: h.provenance.training_steps,
-            trainer_version: h.provenance.trainer_version,
-        },
-        crc32: file.checksum(),
-        bytes: bytes.len(),
-    };
-    outln!(
-        "{}",
-        serde_json::to_string(&out).map_err(|e| Error::Usage(e.to_string()))?
-    );
+    outln!("{}", crate::describe::json(&bytes)?);
     Ok(())
 }

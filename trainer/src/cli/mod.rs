@@ -6,7 +6,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use phaserl_export::{Activation, Head, LayerLayout, LayerSpec, PolicyFile, Provenance, Variant};
+use phaserl_export::{Activation, Head, PolicyFile, Provenance, Variant};
 use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -195,24 +195,22 @@ fn parse_cell(s: &str) -> std::result::Result<(i32, i32), String> {
 
 /// The phase variant a command-line choice and `k` stand for.
 fn variant_of(v: VariantArg, k: Option<usize>) -> Result<Variant> {
-    if k.is_some() && !matches!(v, VariantArg::Phase) {
-        return Err(Error::Usage(
-            "--k (control points) is for --variant phase".into(),
-        ));
-    }
-    let k = k.unwrap_or(4);
-    Ok(match v {
-        VariantArg::Np => Variant::NoPhase,
-        VariantArg::Ip => Variant::InputPhase,
-        VariantArg::IpSincos => Variant::InputSinCos,
-        VariantArg::Phase => {
-            let control_points = u16::try_from(k)
-                .ok()
-                .filter(|k| (4..=phaserl_export::MAX_CONTROL_POINTS).contains(k))
-                .ok_or_else(|| Error::Usage(format!("--k must be between 4 and 64, not {k}")))?;
-            Variant::Functioned { control_points }
-        }
-    })
+    let name = match v {
+        VariantArg::Np => "np",
+        VariantArg::Ip => "ip",
+        VariantArg::IpSincos => "ip-sincos",
+        VariantArg::Phase => "phase",
+    };
+    let k = k
+        .map(|k| {
+            u16::try_from(k).map_err(|_| {
+                Error::Usage(format!(
+                    "k (control points) must be between 4 and 64, not {k}"
+                ))
+            })
+        })
+        .transpose()?;
+    crate::experiments::custom::variant_named(name, k)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -15,7 +15,6 @@ pub(super) struct ReplayArgs {
 }
 
 pub(super) fn replay(a: ReplayArgs) -> Result<()> {
-    use phaserl_runtime::Difference;
     let bytes = policy_file::read_policy(&a.policy)?;
     let log_bytes = policy_file::read_log(&a.log)?;
     let policy = Policy::from_bytes(&bytes)?;
@@ -35,26 +34,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         None => (None, None),
         Some(m) => (
             Some(m.step),
-            Some(match m.difference {
-                Difference::Output {
-                    index,
-                    logged,
-                    replayed,
-                } => format!(
-                    "output {index}: logged {logged:#010x} ({}), replayed {replayed:#010x} ({})",
-                    f32::from_bits(logged),
-                    f32::from_bits(replayed)
-                ),
-                Difference::Action => "the action (the outputs agree)".to_owned(),
-                Difference::Phase { logged, replayed } => format!(
-                    "the estimated phase: logged {}, the estimator gives {}",
-                    f32::from_bits(logged),
-                    f32::from_bits(replayed)
-                ),
-                Difference::Refused(e) => format!("the runtime refuses the logged inputs: {e}"),
-                Difference::Undecodable => "the step's bytes cannot be decoded".to_owned(),
-                _ => "unknown difference".to_owned(),
-            }),
+            Some(crate::replay_log::difference_text(&m.difference)),
         ),
     };
     if a.json {

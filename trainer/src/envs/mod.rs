@@ -2,12 +2,14 @@
 //! Walker2d, behind one trait. Actions are the runtime's [`Action`], so what a policy returns is what a step takes.
 
 mod grid;
+#[cfg(feature = "mujoco")]
 mod mujoco;
 mod stack;
 
 pub use grid::{
     EVAL_START, FlyingWithWind, FreewayOnRamp, FreewaySetting, GridConfig, Move, WindConfig,
 };
+#[cfg(feature = "mujoco")]
 pub use mujoco::{Body, ExactStep, Locomotion, MAX_STEPS};
 pub use phaserl_runtime::Action;
 pub use stack::FrameStack;
@@ -65,6 +67,18 @@ pub trait Environment {
             "this environment cannot be checkpointed".into(),
         ))
     }
+    /// The error that spoilt the last [`reset`](Self::reset) or [`step`](Self::step), taken. An
+    /// environment that runs foreign code (a user's Gymnasium environment) can fail where the
+    /// built-in ones cannot; the loops that drive an environment ask after every call (through
+    /// [`checked`]) and stop with it.
+    fn take_error(&mut self) -> Option<crate::Error> {
+        None
+    }
+}
+
+/// `Err` with the error `env` met in its last reset or step, if it met one.
+pub fn checked<E: Environment + ?Sized>(env: &mut E) -> crate::Result<()> {
+    env.take_error().map_or(Ok(()), Err)
 }
 
 /// `save_state` for environments whose whole state is their serde representation.
@@ -102,5 +116,8 @@ impl<E: Environment + ?Sized> Environment for Box<E> {
     }
     fn load_state(&mut self, state: &[u8]) -> crate::Result<()> {
         (**self).load_state(state)
+    }
+    fn take_error(&mut self) -> Option<crate::Error> {
+        (**self).take_error()
     }
 }

@@ -6,7 +6,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-use crate::envs::{ActionSpace, Environment};
+use crate::envs::{ActionSpace, Environment, checked};
 use crate::replay_log::Recorder;
 use crate::{Error, Result};
 
@@ -99,11 +99,13 @@ pub fn evaluate_recorded<E: Environment>(
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut random_action = Vec::new();
     env.reset(Some(seed));
+    checked(env)?;
     // Grown as episodes finish: nothing is reserved up front from a count a user typed.
     let (mut steps, mut returns) = (Vec::new(), Vec::new());
     for e in 0..episodes {
         if e > 0 {
             env.reset(None);
+            checked(env)?;
         }
         // A recurrent policy starts every episode from a zero state, as after a device's reset.
         state.fill(0.0);
@@ -149,6 +151,7 @@ pub fn evaluate_recorded<E: Environment>(
                 }
             };
             let s = env.step(action);
+            checked(env)?;
             n += 1;
             ret += f64::from(s.reward);
             if s.terminated || s.truncated {

@@ -1,10 +1,13 @@
 //! Experiments: training runs, evaluation through the runtime, and the paper's tables.
 
+pub mod custom;
 pub mod eval;
+#[cfg(feature = "mujoco")]
 pub mod locomotion;
 pub mod plot;
 pub mod run;
 pub mod stats;
+#[cfg(feature = "mujoco")]
 pub mod table3;
 pub mod tables;
 

@@ -33,6 +33,7 @@ pub enum EnvSpec {
     },
     /// A MuJoCo body (`hopper-v5`, `walker2d-v5`), without a phase estimator: policies that
     /// read the phase carry their own.
+    #[cfg(feature = "mujoco")]
     Locomotion {
         /// Which body.
         body: crate::envs::Body,
@@ -45,6 +46,7 @@ impl EnvSpec {
         match self {
             EnvSpec::Freeway { setting } => format!("freeway:{setting}"),
             EnvSpec::Wind { p_wind, directions } => format!("wind:{p_wind}:k{directions}"),
+            #[cfg(feature = "mujoco")]
             EnvSpec::Locomotion { body } => body.name().into(),
         }
     }
@@ -74,6 +76,7 @@ impl EnvSpec {
                     ..WindConfig::default()
                 },
             )?),
+            #[cfg(feature = "mujoco")]
             EnvSpec::Locomotion { body } => {
                 return Ok(Box::new(crate::envs::Locomotion::new(*body, seed, None)?));
             }

@@ -282,6 +282,7 @@ pub fn command_line(exe: &str, dir: &Path, planned: &PlannedRun, episodes: usize
         EnvSpec::Wind { p_wind, directions } => {
             format!("--env wind --p-wind {p_wind} --directions {directions}")
         }
+        #[cfg(feature = "mujoco")]
         EnvSpec::Locomotion { body } => format!("--env {}", body.name()),
     };
     let f = folder.display();
@@ -691,6 +692,7 @@ fn row_label(env: &EnvSpec) -> String {
     match env {
         EnvSpec::Freeway { setting } => format!("R {setting}"),
         EnvSpec::Wind { p_wind, .. } => format!("{p_wind:.1}"),
+        #[cfg(feature = "mujoco")]
         EnvSpec::Locomotion { body } => body.name().into(),
     }
 }

@@ -1,0 +1,71 @@
+"""The paper's grid worlds as Gymnasium environments, backed by the trainer's Rust ones.
+
+The phase is in ``info["phase"]`` (radians, in [0, 2pi)). Seeding works as in Gymnasium:
+``reset(seed=s)`` reseeds the world, and a later ``reset()`` goes on from there. So an
+episode stream seeded with ``s`` is the one that ``phaserl eval --random --seed s`` evaluates.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ._phaserl import GridWorld
+
+
+class _Grid(gym.Env):
+    """A grid world: ``Discrete(5)`` moves, a ``Box`` of float32 observations."""
+
+    metadata = {"render_modes": []}
+    _kind = ""
+
+    def __init__(self, *, start: tuple[int, int] | None = None, frames: int = 1, **world: Any):
+        self._world = GridWorld(self._kind, start=start, frames=frames, **world)
+        dim = self._world.observation_dim
+        # Cells and obstacles as fractions of the grid's width.
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(dim,), dtype=np.float32)
+        self.action_space = spaces.Discrete(self._world.actions)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None and seed < 0:
+            raise ValueError(f"seed must be non-negative, not {seed}")
+        obs, phase = self._world.reset(seed)
+        return obs, {"phase": phase}
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        obs, reward, terminated, truncated, phase = self._world.step(int(action))
+        return obs, float(reward), terminated, truncated, {"phase": phase}
+
+
+class FreewayOnRamp(_Grid):
+    """Freeway On-Ramp: the goals' rewards follow a cycle. ``setting`` is
+    ``omega1:omega2,phi1:phi2`` as on the command line (``8:8,pi:0`` is Table 1's first row)."""
+
+    _kind = "freeway"
+
+    def __init__(self, setting: str = "8:8,pi:0", **kwargs: Any):
+        super().__init__(setting=setting, **kwargs)
+
+
+class FlyingWithWind(_Grid):
+    """Flying with Wind: a wind whose direction turns through ``directions`` headings pushes
+    the agent with probability ``p_wind``."""
+
+    _kind = "wind"
+
+    def __init__(self, p_wind: float = 0.6, directions: int = 8, **kwargs: Any):
+        super().__init__(p_wind=p_wind, directions=directions, **kwargs)
+
+
+def register_envs() -> None:
+    """Registers ``phaserl/FreewayOnRamp-v0`` and ``phaserl/FlyingWithWind-v0`` (done on import)."""
+    for name, cls in (("FreewayOnRamp", FreewayOnRamp), ("FlyingWithWind", FlyingWithWind)):
+        env_id = f"phaserl/{name}-v0"
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=f"{__name__}:{cls.__name__}")

@@ -1,0 +1,130 @@
+"""phaserl.train on Gymnasium environments: the run folder, determinism, errors, and learning."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import phaserl
+
+
+def greedy_return(policy, env_id, episodes, seed, phase=None, **make):
+    env = gym.make(env_id, **make)
+    total = 0.0
+    for e in range(episodes):
+        obs, info = env.reset(seed=seed + e)
+        done = False
+        while not done:
+            p = None if phase is None else phase(obs, info) % (2 * math.pi)
+            _, action = policy.act(np.asarray(obs, dtype=np.float32), p)
+            if isinstance(action, np.ndarray):
+                action = action.astype(env.action_space.dtype)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += reward
+            done = terminated or truncated
+    return total / episodes
+
+
+def pendulum_angle(obs, info):
+    return math.atan2(obs[1], obs[0])
+
+
+def test_run_folder_is_the_cli_s(tmp_path, cli):
+    out = tmp_path / "run"
+    seen = []
+    r = phaserl.train(
+        gym.make("phaserl/FreewayOnRamp-v0"),
+        phase="phase",
+        algo="dqn",
+        variant="phase",
+        steps=3000,
+        seed=2,
+        out=out,
+        callback=seen.append,
+    )
+    assert (out / "policy.phrl").read_bytes() == r.policy_bytes
+    lines = (out / "log.csv").read_text().splitlines()
+    assert lines[0] == "episode,env_step,start_phase,steps,return"
+    assert len(lines) - 1 == len(r.episodes) == len(seen) > 0
+    assert seen[0].keys() == {"episode", "env_step", "start_phase", "steps", "return"}
+    info = r.policy.info()
+    assert info["variant"] == "phase" and info["provenance"]["environment"] == "phaserl/FreewayOnRamp-v0"
+    assert "variant phase" in cli("inspect", str(out / "policy.phrl"))
+    with pytest.raises(ValueError, match="already holds a run"):
+        phaserl.train(gym.make("phaserl/FreewayOnRamp-v0"), phase="phase", steps=100, out=out)
+    phaserl.train(gym.make("phaserl/FreewayOnRamp-v0"), phase="phase", steps=100, out=out, force=True)
+
+
+def test_same_seed_same_bytes():
+    def run(seed):
+        return phaserl.train(
+            gym.make("Pendulum-v1"), phase=pendulum_angle, algo="td3", variant="phase",
+            steps=600, seed=seed, hidden=(16, 16), learning_starts=200,
+        )
+
+    a, b, c = run(4), run(4), run(5)
+    assert a.policy_bytes == b.policy_bytes
+    assert [e["return"] for e in a.episodes] == [e["return"] for e in b.episodes]
+    assert a.policy_bytes != c.policy_bytes
+
+
+def test_errors_reach_the_caller():
+    class Broken(gym.Wrapper):
+        def step(self, action):
+            if self.unwrapped._count >= 50:
+                raise RuntimeError("the robot fell over")
+            self.unwrapped._count += 1
+            return self.env.step(action)
+
+    env = gym.make("CartPole-v1")
+    env.unwrapped._count = 0
+    with pytest.raises(RuntimeError, match="the robot fell over"):
+        phaserl.train(Broken(env), variant="np", steps=1000)
+    with pytest.raises(RuntimeError, match="callback says no"):
+        phaserl.train(gym.make("CartPole-v1"), variant="np", steps=2000,
+                      callback=lambda e: (_ for _ in ()).throw(RuntimeError("callback says no")))
+    with pytest.raises(KeyError, match="no 'phase' key"):
+        phaserl.train(gym.make("CartPole-v1"), phase="phase", steps=100)
+    with pytest.raises(ValueError, match="reads a phase"):
+        phaserl.train(gym.make("CartPole-v1"), variant="phase", steps=100)
+    with pytest.raises(ValueError, match="not a finite number"):
+        phaserl.train(gym.make("CartPole-v1"), phase=lambda o, i: float("nan"), steps=100)
+    with pytest.raises(TypeError, match="Box actions"):
+        phaserl.train(gym.make("CartPole-v1"), algo="td3", variant="np", steps=100)
+    with pytest.raises(TypeError, match="Discrete actions"):
+        phaserl.train(gym.make("Pendulum-v1"), algo="dqn", variant="np", steps=100)
+    with pytest.raises(TypeError, match='no hyperparameter "actor_lr"'):
+        phaserl.train(gym.make("CartPole-v1"), variant="np", steps=100, actor_lr=1e-3)
+    with pytest.raises(ValueError, match="unknown variant"):
+        phaserl.train(gym.make("CartPole-v1"), variant="nope", steps=100)
+    with pytest.raises(ValueError, match="between 4 and 64"):
+        phaserl.train(gym.make("CartPole-v1"), phase=lambda o, i: 0.0, k=2, steps=100)
+
+
+def test_dqn_learns_cartpole():
+    # Three seeds, because one DQN policy at the end of training can be caught in a dip. A
+    # random policy lasts about 22 steps; the median seed must last more than 4 times as long.
+    returns = []
+    for seed in (1, 2, 3):
+        r = phaserl.train(
+            gym.make("CartPole-v1"), algo="dqn", variant="np", steps=40_000, seed=seed,
+            hidden=[64, 64], lr=6.3e-4, batch=64, epsilon_decay=10_000, epsilon_end=0.04,
+            target_period=1000, updates_per_step=2, huber=True,
+        )
+        returns.append(greedy_return(r.policy, "CartPole-v1", 10, seed=100))
+    assert sorted(returns)[1] > 100, returns
+
+
+def test_td3_learns_pendulum():
+    # Phase-TD3 with the pendulum's angle as the phase: above -400 within 20,000 steps for at
+    # least 2 of 3 seeds (a random policy scores about -1200). Narrower networks than the
+    # default 400-300 keep the test short; results/python.md has the default ones.
+    returns = []
+    for seed in (1, 2, 3):
+        r = phaserl.train(
+            gym.make("Pendulum-v1"), phase=pendulum_angle, algo="td3", variant="phase",
+            steps=20_000, seed=seed, hidden=(64, 64),
+        )
+        returns.append(greedy_return(r.policy, "Pendulum-v1", 10, seed=100, phase=pendulum_angle))
+    assert sum(r > -400 for r in returns) >= 2, returns

@@ -1,0 +1,132 @@
+//! Training on an environment the trainer does not build itself, such as a user's own
+//! Gymnasium environment driven from Python. DQN takes a discrete one, and DDPG or TD3 a
+//! continuous one. The phase is whatever the environment reports.
+//!
+//! The run folder is the same as `phaserl train`'s: `log.csv` grows during training, and
+//! `policy.phrl` is written at the end. There are no checkpoints, because the trainer cannot
+//! save such an environment's state.
+
+use std::path::Path;
+
+use phaserl_export::{Head, Provenance, Variant};
+
+use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
+use crate::algos::dqn::{DqnConfig, DqnTraining, EpisodeRecord, QAgent};
+use crate::envs::Environment;
+use crate::experiments::run::{self, LiveLogs, RunOutput};
+use crate::nn::par_from_threads;
+use crate::policy_file::{PolicyMeta, TRAINER_VERSION};
+use crate::{Error, Result};
+
+/// The learner, with its hyperparameters.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Learning {
+    /// DQN. Its `steps` are the run's.
+    Dqn(DqnConfig),
+    /// DDPG or TD3.
+    ActorCritic(ActorCriticConfig),
+}
+
+/// A run on an environment the caller owns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CustomSpec<'a> {
+    /// The environment's name, written into the policy's provenance.
+    pub environment: &'a str,
+    /// How the phase enters the network.
+    pub variant: Variant,
+    /// Seed of everything random in the run (the environment's own randomness is the caller's).
+    pub seed: u64,
+    /// Environment steps.
+    pub steps: u64,
+    /// The learner.
+    pub learning: Learning,
+    /// DDPG/TD3: threads for each update's independent passes. The results are the same bits at
+    /// every count.
+    pub threads: usize,
+}
+
+/// Trains `spec` on `env`, calling `on_episode` after every episode. With `dir`, `log.csv`
+/// grows there during training, and `log.csv` and `policy.phrl` are written at the end, each
+/// atomically. The caller claims the folder first.
+pub fn train<E: Environment + ?Sized>(
+    env: &mut E,
+    spec: &CustomSpec<'_>,
+    dir: Option<&Path>,
+    mut on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<RunOutput> {
+    let mut logs = dir.map(|d| LiveLogs::start(d, &[], None)).transpose()?;
+    let mut episodes = Vec::new();
+    let provenance = |algorithm| Provenance {
+        environment: spec.environment,
+        algorithm,
+        seed: spec.seed,
+        training_steps: spec.steps,
+        trainer_version: TRAINER_VERSION,
+    };
+    let mut record = |e: &EpisodeRecord| {
+        episodes.push(*e);
+        if let Some(l) = &mut logs {
+            l.episode(e);
+        }
+        on_episode(e);
+    };
+    let policy = match &spec.learning {
+        Learning::Dqn(config) => {
+            let config = DqnConfig {
+                steps: spec.steps,
+                ..config.clone()
+            };
+            let mut t = DqnTraining::new(env, spec.variant, config, spec.seed)?;
+            t.run(env, spec.steps, &mut record)?;
+            let meta = PolicyMeta {
+                head: Head::QValues,
+                action_bounds: None,
+                estimator: None,
+                provenance: provenance(crate::algos::dqn::Dqn::ALGORITHM),
+            };
+            t.agent().policy_bytes(&meta)?
+        }
+        Learning::ActorCritic(config) => {
+            let par = par_from_threads(spec.threads.max(1));
+            let mut t = ActorCriticTraining::new(env, spec.variant, *config, spec.seed, par)?;
+            t.run(env, spec.steps, &mut record)?;
+            t.policy_bytes(provenance(config.learner.name()), None)?
+        }
+    };
+    if let Some(l) = &mut logs {
+        l.check()?;
+    }
+    if let Some(d) = dir {
+        run::write_files(d, &episodes, &policy)?;
+    }
+    Ok(RunOutput { episodes, policy })
+}
+
+/// The variant named `name` as on the command line (`np`, `ip`, `ip-sincos`, `phase`), with
+/// `control_points` for `phase` (default 4, at most the format's 64).
+pub fn variant_named(name: &str, control_points: Option<u16>) -> Result<Variant> {
+    if control_points.is_some() && name != "phase" {
+        return Err(Error::Usage(
+            "k (control points) is for the phase variant".into(),
+        ));
+    }
+    Ok(match name {
+        "np" => Variant::NoPhase,
+        "ip" => Variant::InputPhase,
+        "ip-sincos" => Variant::InputSinCos,
+        "phase" => {
+            let k = control_points.unwrap_or(4);
+            if !(4..=phaserl_export::MAX_CONTROL_POINTS).contains(&k) {
+                return Err(Error::Usage(format!(
+                    "k (control points) must be between 4 and 64, not {k}"
+                )));
+            }
+            Variant::Functioned { control_points: k }
+        }
+        other => {
+            return Err(Error::Usage(format!(
+                "unknown variant {other:?}: np, ip, ip-sincos or phase"
+            )));
+        }
+    })
+}
