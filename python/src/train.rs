@@ -8,9 +8,10 @@ use std::path::PathBuf;
 use std::rc::Rc;
 
 use numpy::{PyArray1, PyReadonlyArray1};
+use phaserl_trainer::algos::EpisodeRecord;
 use phaserl_trainer::algos::actor_critic::{ActorCriticConfig, Learner};
 use phaserl_trainer::algos::ddpg::CriticAction;
-use phaserl_trainer::algos::dqn::{DqnConfig, EpisodeRecord};
+use phaserl_trainer::algos::dqn::DqnConfig;
 use phaserl_trainer::algos::noise::Exploration;
 use phaserl_trainer::envs::{Action, ActionSpace, Environment, Step};
 use phaserl_trainer::experiments::custom::{self, CustomSpec, Learning};

@@ -128,3 +128,16 @@ def test_td3_learns_pendulum():
         )
         returns.append(greedy_return(r.policy, "Pendulum-v1", 10, seed=100, phase=pendulum_angle))
     assert sum(r > -400 for r in returns) >= 2, returns
+
+
+def test_cli_evaluates_and_replays_a_python_run(tmp_path, cli, cli_json):
+    # Trained from Python on the Gymnasium port of a built-in world (3 stacked frames, as the CLI's
+    # DQN uses): `phaserl eval` runs it on the CLI's own world, records it, and `replay` agrees.
+    out = tmp_path / "run"
+    phaserl.train(gym.make("phaserl/FreewayOnRamp-v0", frames=3), phase="phase", steps=3000, out=out)
+    policy, log = out / "policy.phrl", tmp_path / "e.log"
+    (e,) = cli_json("eval", str(policy), "--env", "freeway", "--setting", "8:8,pi:0", "--start", "5,0",
+                    "--episodes", "3", "--json", "--record", str(log))
+    assert e["episodes"] == 3
+    assert "replayed bit for bit" in cli("replay", str(log), "--policy", str(policy))
+    assert phaserl.replay(log, phaserl.Policy.load(policy))["exact"]

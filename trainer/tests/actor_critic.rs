@@ -1,5 +1,6 @@
 //! DDPG and TD3 end to end: they learn a tiny continuous task, the fine-tuning start computes
 //! the plain networks at every phase, and identical runs are bit-identical.
+#![cfg(feature = "mujoco")]
 
 use phaserl_export::{Provenance, Variant};
 use phaserl_runtime::{Policy, Workspace};

@@ -7,6 +7,7 @@ use phaserl_trainer::algos::dqn::{self, Dqn, DqnConfig, QAgent};
 use phaserl_trainer::algos::drqn::SequenceConfig;
 use phaserl_trainer::algos::replay::{ReplayBuffer, Transition};
 use phaserl_trainer::envs::{ActionSpace, Environment, Step};
+use phaserl_trainer::experiments::logs;
 use phaserl_trainer::experiments::run::{self, EnvSpec, RunSpec};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -285,8 +286,8 @@ fn identical_runs(spec: RunSpec) {
     let b = run::train(&spec, |_| {}).unwrap();
     assert!(!a.episodes.is_empty());
     assert_eq!(
-        run::episodes_csv(&a.episodes),
-        run::episodes_csv(&b.episodes)
+        logs::episodes_csv(&a.episodes),
+        logs::episodes_csv(&b.episodes)
     );
     assert_eq!(a.policy, b.policy);
     let c = run::train(&RunSpec { seed: 8, ..spec }, |_| {}).unwrap();
@@ -388,8 +389,9 @@ fn resume_equals_whole(spec: RunSpec) {
     )
     .unwrap();
     assert_eq!(
-        run::episodes_csv(&resumed.episodes),
-        run::episodes_csv(&whole.episodes)
+        logs::episodes_csv(&resumed.episodes),
+        logs::episodes_csv(&whole.episodes)
     );
     assert_eq!(resumed.policy, whole.policy, "resumed policy bytes differ");
+    assert_eq!(resumed.resumed_at, Some(2000));
 }

@@ -1,6 +1,7 @@
 //! Hopper-v5 and Walker2d-v5 against trajectories recorded from Gymnasium 1.4.0 itself
 //! (`tests/data/gymnasium/`, 200 random-action steps from each recorded start state, stepped
 //! past termination): every observation, reward and terminated flag.
+#![cfg(feature = "mujoco")]
 
 use phaserl_export::EstimatorSpec;
 use phaserl_trainer::envs::{Action, ActionSpace, Body, Environment, Locomotion, MAX_STEPS};

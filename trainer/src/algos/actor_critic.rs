@@ -9,8 +9,8 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
+use crate::algos::EpisodeRecord;
 use crate::algos::ddpg::{Ddpg, DdpgConfig};
-use crate::algos::dqn::EpisodeRecord;
 use crate::algos::noise::{Exploration, Noise};
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment, checked};

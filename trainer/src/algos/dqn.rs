@@ -11,6 +11,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::Result;
+use crate::algos::EpisodeRecord;
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment, checked};
 use crate::nn::{Adam, Mlp, MlpCache, Par};
@@ -86,21 +87,6 @@ impl DqnConfig {
         let f = (step as f64 / self.epsilon_decay.max(1) as f64).min(1.0) as f32;
         self.epsilon_start + f * (self.epsilon_end - self.epsilon_start)
     }
-}
-
-/// One finished training episode, as the CSV log records it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeRecord {
-    /// Episode index, from 0.
-    pub index: u64,
-    /// Environment steps taken when the episode ended.
-    pub env_step: u64,
-    /// Phase at the episode's first observation.
-    pub start_phase: f32,
-    /// Steps in the episode.
-    pub steps: u32,
-    /// Sum of rewards.
-    pub ret: f32,
 }
 
 /// What the epsilon-greedy training loop ([`DqnTraining`]) needs from a Q-learning agent, so

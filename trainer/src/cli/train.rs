@@ -210,9 +210,20 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
     };
     let out = run::train_checkpointed(&spec, Some(ck), on_episode)?;
     bar.finish();
+    print_resumed(&a.out, out.resumed_at);
     run::write(&a.out, &out)?;
     print_wrote(&a.out, out.episodes.len());
     Ok(())
+}
+
+/// Says on stderr where a resumed run picked up.
+fn print_resumed(out: &std::path::Path, at: Option<u64>) {
+    if let Some(step) = at {
+        eprintln!(
+            "resumed at step {step} from {}",
+            out.join("checkpoint.bin").display()
+        );
+    }
 }
 
 /// What `train` leaves in its folder.
@@ -234,7 +245,7 @@ fn training_progress(
     window: usize,
 ) -> Result<(
     indicatif::ProgressBar,
-    impl FnMut(&crate::algos::dqn::EpisodeRecord),
+    impl FnMut(&crate::algos::EpisodeRecord),
 )> {
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
@@ -250,7 +261,7 @@ fn training_progress(
     let lines = !quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let tenth = total.div_ceil(10).max(1);
     let mut next_line = tenth;
-    let on_episode = move |e: &crate::algos::dqn::EpisodeRecord| {
+    let on_episode = move |e: &crate::algos::EpisodeRecord| {
         recent.push_back(e.ret);
         if recent.len() > window {
             recent.pop_front();
@@ -392,7 +403,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
     let total = protocol.total_steps(spec.short_steps);
     let (bar, on_episode) = training_progress(total, a.quiet, 20)?;
     let shown = bar.clone();
-    let on_eval = move |p: &crate::experiments::run::EvalPoint| {
+    let on_eval = move |p: &crate::experiments::logs::EvalPoint| {
         shown.println(format!(
             "step {}: evaluation return {:.1} ({:.0} steps per episode)",
             p.env_step, p.mean_return, p.mean_steps
@@ -405,12 +416,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
     };
     let out = locomotion::train(&spec, Some(ck), on_episode, on_eval)?;
     bar.finish();
-    if let Some(step) = out.resumed_at {
-        eprintln!(
-            "resumed at step {step} from {}",
-            a.out.join("checkpoint.bin").display()
-        );
-    }
+    print_resumed(&a.out, out.resumed_at);
     out.write(&a.out, spec.eval.is_some())?;
     if let Some(e) = out.estimator {
         outln!(

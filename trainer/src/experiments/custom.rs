@@ -10,10 +10,12 @@ use std::path::Path;
 
 use phaserl_export::{Head, Provenance, Variant};
 
+use crate::algos::EpisodeRecord;
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
-use crate::algos::dqn::{DqnConfig, DqnTraining, EpisodeRecord, QAgent};
+use crate::algos::dqn::{DqnConfig, DqnTraining, QAgent};
 use crate::envs::Environment;
-use crate::experiments::run::{self, LiveLogs, RunOutput};
+use crate::experiments::logs::LiveLogs;
+use crate::experiments::run::{self, RunOutput};
 use crate::nn::par_from_threads;
 use crate::policy_file::{PolicyMeta, TRAINER_VERSION};
 use crate::{Error, Result};
@@ -99,7 +101,11 @@ pub fn train<E: Environment + ?Sized>(
     if let Some(d) = dir {
         run::write_files(d, &episodes, &policy)?;
     }
-    Ok(RunOutput { episodes, policy })
+    Ok(RunOutput {
+        episodes,
+        policy,
+        resumed_at: None,
+    })
 }
 
 /// The variant named `name` as on the command line (`np`, `ip`, `ip-sincos`, `phase`), with

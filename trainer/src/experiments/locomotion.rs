@@ -17,11 +17,12 @@ use phaserl_export::{EstimatorSpec, Provenance, Variant};
 use phaserl_runtime::{PhaseEstimator, Policy, Workspace};
 use serde::{Deserialize, Serialize};
 
+use crate::algos::EpisodeRecord;
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
-use crate::algos::dqn::EpisodeRecord;
 use crate::envs::{Action, Body, Environment, Locomotion};
 use crate::experiments::eval::evaluate;
-use crate::experiments::run::{self, Checkpointing, EvalPoint, LiveLogs, next_multiple};
+use crate::experiments::logs::{self, EvalPoint, LiveLogs};
+use crate::experiments::run::{self, Checkpointing, next_multiple};
 use crate::nn::par_from_threads;
 use crate::policy_file;
 use crate::policy_file::TRAINER_VERSION;
@@ -232,7 +233,7 @@ impl LocomotionOutput {
         if with_evals {
             policy_file::write_atomic(
                 &dir.join("eval.csv"),
-                run::evals_csv(&self.evals).as_bytes(),
+                logs::evals_csv(&self.evals).as_bytes(),
             )?;
         }
         Ok(())

@@ -4,6 +4,7 @@ pub mod custom;
 pub mod eval;
 #[cfg(feature = "mujoco")]
 pub mod locomotion;
+pub mod logs;
 pub mod plot;
 pub mod run;
 pub mod stats;

@@ -5,11 +5,13 @@ use std::path::{Path, PathBuf};
 use phaserl_export::{Head, Provenance, Variant};
 use serde::{Deserialize, Serialize};
 
-use crate::algos::dqn::{Dqn, DqnConfig, DqnTraining, EpisodeRecord, QAgent};
+use crate::algos::EpisodeRecord;
+use crate::algos::dqn::{Dqn, DqnConfig, DqnTraining, QAgent};
 use crate::algos::drqn::{Drqn, SequenceConfig};
 use crate::envs::{
     Environment, FlyingWithWind, FrameStack, FreewayOnRamp, FreewaySetting, GridConfig, WindConfig,
 };
+use crate::experiments::logs::{LiveLogs, episodes_csv};
 use crate::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use crate::{Error, Result};
 
@@ -123,51 +125,8 @@ pub struct RunOutput {
     pub episodes: Vec<EpisodeRecord>,
     /// The exported policy.
     pub policy: Vec<u8>,
-}
-
-/// The header of a run's `log.csv`.
-pub const LOG_HEADER: &str = "episode,env_step,start_phase,steps,return";
-/// The header of a run's `eval.csv`.
-pub const EVAL_HEADER: &str = "env_step,mean_return,mean_steps";
-
-fn log_line(e: &EpisodeRecord) -> String {
-    format!(
-        "{},{},{},{},{}\n",
-        e.index, e.env_step, e.start_phase, e.steps, e.ret
-    )
-}
-
-fn eval_line(p: &EvalPoint) -> String {
-    format!("{},{},{}\n", p.env_step, p.mean_return, p.mean_steps)
-}
-
-/// The CSV log of a run: one line per training episode.
-pub fn episodes_csv(episodes: &[EpisodeRecord]) -> String {
-    let mut s = format!("{LOG_HEADER}\n");
-    for e in episodes {
-        s.push_str(&log_line(e));
-    }
-    s
-}
-
-/// The CSV of a run's evaluations during training: one line per evaluation.
-pub fn evals_csv(points: &[EvalPoint]) -> String {
-    let mut s = format!("{EVAL_HEADER}\n");
-    for p in points {
-        s.push_str(&eval_line(p));
-    }
-    s
-}
-
-/// One evaluation during training: the policy of that moment, run greedily through the runtime.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EvalPoint {
-    /// Environment steps trained when it was taken.
-    pub env_step: u64,
-    /// Mean return over its episodes.
-    pub mean_return: f64,
-    /// Mean steps per episode.
-    pub mean_steps: f64,
+    /// The step it resumed from, when it did.
+    pub resumed_at: Option<u64>,
 }
 
 /// A run's checkpoint file: everything needed to go on exactly where it stopped.
@@ -219,80 +178,6 @@ pub fn next_multiple(step: u64, every: u64) -> u64 {
         .map_or(u64::MAX, |n| (n + 1).saturating_mul(every))
 }
 
-/// A run folder's growing files: a line of `log.csv` per finished episode and of `eval.csv`
-/// per evaluation, each flushed as it comes, so a killed run leaves what it had done. On resume
-/// they start again from what the checkpoint holds, so no line is lost or written twice. The
-/// first write error is kept and reported by [`LiveLogs::check`].
-#[derive(Debug)]
-pub struct LiveLogs {
-    log: std::fs::File,
-    eval: Option<std::fs::File>,
-    dir: std::path::PathBuf,
-    error: Option<Error>,
-}
-
-impl LiveLogs {
-    /// Writes `dir`'s `log.csv` with `episodes` (and, with `evals`, `eval.csv` with them),
-    /// atomically, and opens both to append to.
-    pub fn start(
-        dir: &Path,
-        episodes: &[EpisodeRecord],
-        evals: Option<&[EvalPoint]>,
-    ) -> Result<Self> {
-        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-            path: dir.display().to_string(),
-            source,
-        })?;
-        let open = |name: &str, text: String| -> Result<std::fs::File> {
-            let path = dir.join(name);
-            policy_file::write_atomic(&path, text.as_bytes())?;
-            std::fs::OpenOptions::new()
-                .append(true)
-                .open(&path)
-                .map_err(|source| Error::Io {
-                    path: path.display().to_string(),
-                    source,
-                })
-        };
-        Ok(LiveLogs {
-            log: open("log.csv", episodes_csv(episodes))?,
-            eval: evals.map(|p| open("eval.csv", evals_csv(p))).transpose()?,
-            dir: dir.to_path_buf(),
-            error: None,
-        })
-    }
-
-    fn append(&mut self, eval: bool, line: &str) {
-        use std::io::Write as _;
-        let (file, name) = match (eval, &mut self.eval) {
-            (true, Some(f)) => (f, "eval.csv"),
-            (true, None) => return,
-            (false, _) => (&mut self.log, "log.csv"),
-        };
-        if let Err(source) = file.write_all(line.as_bytes()) {
-            self.error.get_or_insert(Error::Io {
-                path: self.dir.join(name).display().to_string(),
-                source,
-            });
-        }
-    }
-
-    /// Appends a finished episode to `log.csv`.
-    pub fn episode(&mut self, e: &EpisodeRecord) {
-        self.append(false, &log_line(e));
-    }
-
-    /// Appends an evaluation to `eval.csv`.
-    pub fn evaluated(&mut self, p: &EvalPoint) {
-        self.append(true, &eval_line(p));
-    }
-
-    /// The first write error so far, if any.
-    pub fn check(&mut self) -> Result<()> {
-        self.error.take().map_or(Ok(()), Err)
-    }
-}
-
 /// Trains `spec`, calling `on_episode` after every episode, and returns the log and the policy.
 pub fn train(spec: &RunSpec, on_episode: impl FnMut(&EpisodeRecord)) -> Result<RunOutput> {
     train_checkpointed(spec, None, on_episode)
@@ -342,10 +227,12 @@ fn train_agent<A: QAgent>(
 ) -> Result<RunOutput> {
     let mut env = spec.env.build(None, spec.seed, spec.frames)?;
     let identity = spec.identity();
+    let mut resumed_at = None;
     let (mut training, mut episodes) = match ck {
         Some(c) if c.resuming() => {
             let saved: Checkpoint<A> = crate::checkpoint::load(c.dir, &identity)?;
             env.load_state(&saved.env_state)?;
+            resumed_at = Some(saved.training.steps_done());
             (saved.training, saved.episodes)
         }
         _ => (fresh(&mut *env)?, Vec::new()),
@@ -391,6 +278,7 @@ fn train_agent<A: QAgent>(
     Ok(RunOutput {
         policy: training.agent().policy_bytes(&meta)?,
         episodes,
+        resumed_at,
     })
 }
 

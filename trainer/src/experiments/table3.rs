@@ -21,6 +21,7 @@ use crate::algos::ddpg::CriticAction;
 use crate::envs::Body;
 use crate::experiments::eval::{Interval, evaluate};
 use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
+use crate::experiments::logs;
 use crate::experiments::plot::StepCurve;
 use crate::experiments::run::{Checkpointing, EnvSpec};
 use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
@@ -481,33 +482,6 @@ impl Finished {
     }
 }
 
-/// Columns 1 and `column` of a CSV file with a header line, as `(step, value)`.
-fn read_columns(path: &Path, column: usize) -> Result<StepCurve> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    let bad = |line: usize| {
-        Error::Usage(format!(
-            "{} line {line}: not a run's CSV line",
-            path.display()
-        ))
-    };
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .filter(|(_, l)| !l.is_empty())
-        .map(|(i, l)| {
-            let f: Vec<&str> = l.split(',').collect();
-            let step = if column == 4 { f.get(1) } else { f.first() };
-            match (step.map(|v| v.parse()), f.get(column).map(|v| v.parse())) {
-                (Some(Ok(step)), Some(Ok(value))) => Ok((step, value)),
-                _ => Err(bad(i + 1)),
-            }
-        })
-        .collect()
-}
-
 /// Reads every finished run of `runs` under `dir` (`None` where a run has not finished).
 pub fn collect(dir: &Path, runs: &[Planned]) -> Result<Vec<Option<Finished>>> {
     runs.iter()
@@ -520,11 +494,15 @@ pub fn collect(dir: &Path, runs: &[Planned]) -> Result<Vec<Option<Finished>>> {
             let evals = folder.join("eval.csv");
             Ok(Some(Finished {
                 eval: read_eval(&eval_path)?,
-                // log.csv: episode,env_step,start_phase,steps,return
-                curve: read_columns(&folder.join("log.csv"), 4)?,
-                // eval.csv: env_step,mean_return,mean_steps
+                curve: logs::read_log(&folder.join("log.csv"))?
+                    .iter()
+                    .map(|e| (e.env_step, f64::from(e.ret)))
+                    .collect(),
                 evals: if evals.exists() {
-                    read_columns(&evals, 1)?
+                    logs::read_evals(&evals)?
+                        .iter()
+                        .map(|p| (p.env_step, p.mean_return))
+                        .collect()
                 } else {
                     Vec::new()
                 },

@@ -324,15 +324,9 @@ pub fn collect(dir: &Path, runs: &[PlannedRun]) -> Result<Vec<Finished>> {
         .map(|r| {
             let folder = dir.join(&r.folder);
             let eval = read_eval(&folder.join("eval.json"))?;
-            let log_path = folder.join("log.csv");
-            let log = std::fs::read_to_string(&log_path).map_err(|source| Error::Io {
-                path: log_path.display().to_string(),
-                source,
-            })?;
-            let returns = log
-                .lines()
-                .skip(1)
-                .filter_map(|l| l.rsplit(',').next()?.parse().ok())
+            let returns = super::logs::read_log(&folder.join("log.csv"))?
+                .iter()
+                .map(|e| f64::from(e.ret))
                 .collect();
             Ok(Finished {
                 planned: r.clone(),
