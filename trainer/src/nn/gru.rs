@@ -11,7 +11,7 @@ use faer::Par;
 use phaserl_export::Activation;
 use rand::Rng;
 
-use super::dense::sigmoid;
+use super::activation::sigmoid;
 use super::{DenseShape, PhaseMix, Scalar};
 
 /// A GRU layer's shape.

@@ -22,10 +22,12 @@
 //! Parameters live in one flat vector per network, in exactly the order of the policy file's
 //! payload, so export, Adam and target-network updates are single passes over a slice.
 
+mod activation;
 mod adam;
 mod dense;
 mod gemm;
 mod gru;
+mod mix;
 mod mlp;
 pub mod pair;
 mod recurrent;
@@ -33,10 +35,11 @@ mod scalar;
 mod simd;
 
 pub use adam::{Adam, AdamPart, SoftTarget};
-pub use dense::{DenseShape, GroupSet, PhaseGroup, PhaseMix};
+pub use dense::DenseShape;
 pub use faer::Par;
 pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
 pub use gru::{GruCache, GruShape};
+pub use mix::{GroupSet, PhaseGroup, PhaseMix};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
 pub use recurrent::{RecurrentCache, RecurrentNet};
 pub use scalar::Scalar;
