@@ -1,6 +1,6 @@
 //! The batched dense layer, plain (`k = 1`) or phase-functioned (`k >= 4`): its shape, its
 //! initialisation, and its forward and backward passes. How a batch's phases mix the weight
-//! sets is [`super::mix`], and the activations are [`super::activation`].
+//! sets is `nn::mix`, and the activations are `nn::activation`.
 
 use std::ops::Range;
 

@@ -11,7 +11,7 @@
 //! not run again and a partial one resumes from its checkpoint, so an interrupted sweep picks up
 //! where it stopped.
 //!
-//! This module plans and runs the sweep; [`report`] reads the finished runs back into the
+//! This module plans and runs the sweep; `report` reads the finished runs back into the
 //! table, its statistics and its curves.
 
 mod report;

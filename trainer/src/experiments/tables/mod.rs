@@ -3,7 +3,7 @@
 //! `--plan` prints it as shell commands for another engine; `--collect` builds the table from
 //! the folders either way left behind.
 //!
-//! This module plans, runs and collects the sweep; [`report`] turns the finished runs into the
+//! This module plans, runs and collects the sweep; `report` turns the finished runs into the
 //! table, its statistics and its profiles.
 
 mod report;
