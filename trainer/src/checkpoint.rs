@@ -48,10 +48,7 @@ pub fn save<T: Serialize>(dir: &Path, identity: &str, state: &T) -> Result<()> {
     bytes.extend_from_slice(&payload);
     let crc = crc32fast::hash(&bytes);
     bytes.extend_from_slice(&crc.to_le_bytes());
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     policy_file::write_atomic(&path(dir), &bytes)
 }
 

@@ -5,7 +5,7 @@
 use phaserl_export::{Head, LayerLayout, LayerSpec, PolicyFile};
 use serde::Serialize;
 
-use crate::{Error, Result};
+use crate::Result;
 
 /// `weights[control point][out][in]` of one weight set.
 type Weights = Vec<Vec<Vec<f32>>>;
@@ -186,5 +186,5 @@ pub fn json(bytes: &[u8]) -> Result<String> {
         crc32: file.checksum(),
         bytes: bytes.len(),
     };
-    serde_json::to_string(&out).map_err(|e| Error::Usage(e.to_string()))
+    Ok(serde_json::to_string(&out)?)
 }

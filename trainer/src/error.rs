@@ -36,6 +36,36 @@ pub enum Error {
         /// What went wrong.
         source: std::io::Error,
     },
+    /// A JSON value could not be written or read.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    /// A run folder's CSV file (`log.csv`, `eval.csv`) is not what a run writes.
+    #[error("{path}: {what}")]
+    Csv {
+        /// The file.
+        path: String,
+        /// What is wrong, and on which line.
+        what: String,
+    },
+    /// A curve or profile could not be drawn.
+    #[error("{path}: {what}")]
+    Plot {
+        /// The PNG.
+        path: String,
+        /// What the plotting library said.
+        what: String,
+    },
+    /// A progress bar's template did not parse (a bug, not a user's mistake).
+    #[error("progress bar: {0}")]
+    Template(String),
+}
+
+impl Error {
+    /// The `map_err` of a file operation on `path`: its I/O error, with the path.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + use<> {
+        let path = path.display().to_string();
+        move |source| Error::Io { path, source }
+    }
 }
 
 /// The trainer's result type.

@@ -115,7 +115,7 @@ fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Batch {
 /// Prints `row` as one JSON line, or as text by `text`.
 fn emit<T: Serialize>(json: bool, row: &T, text: impl FnOnce()) -> Result<()> {
     if json {
-        let line = serde_json::to_string(row).map_err(|e| Error::Usage(e.to_string()))?;
+        let line = serde_json::to_string(row)?;
         crate::cli::outln!("{line}");
     } else {
         text();

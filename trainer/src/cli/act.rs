@@ -114,10 +114,7 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
             phase: p,
         };
         if a.json {
-            outln!(
-                "{}",
-                serde_json::to_string(&line).map_err(|e| Error::Usage(e.to_string()))?
-            );
+            outln!("{}", serde_json::to_string(&line)?);
         } else {
             if estimator.is_some() {
                 outln!("phase: {} (from the policy's estimator)", line.phase);

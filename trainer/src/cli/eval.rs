@@ -97,7 +97,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         .as_ref()
         .map_or("random".to_owned(), |p| p.display().to_string());
     let record = crate::experiments::tables::EvalRecord::new(&name, &spec, &stats);
-    let line = serde_json::to_string(&record).map_err(|e| Error::Usage(e.to_string()))?;
+    let line = serde_json::to_string(&record)?;
     if let Some(out) = &a.out {
         policy_file::write_atomic(out, line.as_bytes())?;
     }

@@ -15,10 +15,7 @@ pub(super) fn footprint(a: FootprintArgs) -> Result<()> {
     let bytes = policy_file::read_policy(&a.policy)?;
     let f = crate::footprint::of(&bytes)?;
     if a.json {
-        outln!(
-            "{}",
-            serde_json::to_string(&f).map_err(|e| Error::Usage(e.to_string()))?
-        );
+        outln!("{}", serde_json::to_string(&f)?);
         return Ok(());
     }
     outln!("{}:", a.policy.display());

@@ -179,7 +179,7 @@ fn runs_bar(len: usize, done: usize) -> Result<indicatif::ProgressBar> {
         indicatif::ProgressStyle::with_template(
             "{bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
         )
-        .map_err(|e| Error::Usage(e.to_string()))?,
+        .map_err(|e| Error::Template(e.to_string()))?,
     );
     bar.set_position(done as u64);
     Ok(bar)
@@ -195,10 +195,7 @@ fn results_dir(a: &ReproduceArgs, dir: &std::path::Path) -> Result<PathBuf> {
             PathBuf::from("results")
         }
     });
-    std::fs::create_dir_all(&results).map_err(|source| Error::Io {
-        path: results.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(&results).map_err(Error::io(&results))?;
     Ok(results)
 }
 

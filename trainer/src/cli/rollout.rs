@@ -28,10 +28,7 @@ pub(super) fn rollout(a: RolloutArgs) -> Result<()> {
     let body = a.env.body().ok_or_else(|| {
         Error::Usage("rollout steps a MuJoCo task: --env hopper-v5 or walker2d-v5".into())
     })?;
-    let text = std::fs::read_to_string(&a.actions).map_err(|source| Error::Io {
-        path: a.actions.display().to_string(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(&a.actions).map_err(Error::io(&a.actions))?;
     let mut actions = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();

@@ -254,7 +254,7 @@ fn training_progress(
     };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
-            .map_err(|e| Error::Usage(e.to_string()))?,
+            .map_err(|e| Error::Template(e.to_string()))?,
     );
     let shown = bar.clone();
     let mut recent = std::collections::VecDeque::new();

@@ -76,20 +76,14 @@ impl LiveLogs {
         episodes: &[EpisodeRecord],
         evals: Option<&[EvalPoint]>,
     ) -> Result<Self> {
-        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-            path: dir.display().to_string(),
-            source,
-        })?;
+        std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
         let open = |name: &str, text: String| -> Result<std::fs::File> {
             let path = dir.join(name);
             policy_file::write_atomic(&path, text.as_bytes())?;
             std::fs::OpenOptions::new()
                 .append(true)
                 .open(&path)
-                .map_err(|source| Error::Io {
-                    path: path.display().to_string(),
-                    source,
-                })
+                .map_err(Error::io(&path))
         };
         Ok(LiveLogs {
             log: open("log.csv", episodes_csv(episodes))?,
@@ -133,28 +127,22 @@ impl LiveLogs {
 /// Reads `path` as a CSV with `header`, each line through `parse` (its fields); the first bad
 /// line is an error that names the file and the line.
 fn read_csv<T>(path: &Path, header: &str, parse: impl Fn(&[&str]) -> Option<T>) -> Result<Vec<T>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
     let mut lines = text.lines();
     if lines.next() != Some(header) {
-        return Err(Error::Usage(format!(
-            "{}: not a run's CSV (its first line is not {header:?})",
-            path.display()
-        )));
+        return Err(Error::Csv {
+            path: path.display().to_string(),
+            what: format!("not a run's CSV (its first line is not {header:?})"),
+        });
     }
     lines
         .enumerate()
         .filter(|(_, l)| !l.is_empty())
         .map(|(i, l)| {
             let fields: Vec<&str> = l.split(',').collect();
-            parse(&fields).ok_or_else(|| {
-                Error::Usage(format!(
-                    "{} line {}: not a line of {header:?}",
-                    path.display(),
-                    i + 2
-                ))
+            parse(&fields).ok_or_else(|| Error::Csv {
+                path: path.display().to_string(),
+                what: format!("line {}: not a line of {header:?}", i + 2),
             })
         })
         .collect()

@@ -24,7 +24,10 @@ fn register_font() -> Result<()> {
             .map_err(|_| format!("{FONT}: not a usable font"))
     })
     .clone()
-    .map_err(Error::Usage)
+    .map_err(|what| Error::Plot {
+        path: FONT.into(),
+        what,
+    })
 }
 
 /// The trailing mean over up to `WINDOW` previous values at every index.
@@ -340,9 +343,9 @@ fn draw_from(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| Error::Usage(format!("{}: {e}", path.display())))?;
-    std::fs::rename(&tmp, path).map_err(|source| Error::Io {
+    draw().map_err(|e| Error::Plot {
         path: path.display().to_string(),
-        source,
-    })
+        what: e.to_string(),
+    })?;
+    std::fs::rename(&tmp, path).map_err(Error::io(path))
 }

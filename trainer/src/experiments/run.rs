@@ -290,10 +290,7 @@ pub fn write(dir: &Path, out: &RunOutput) -> Result<()> {
 
 /// [`write()`] from the parts.
 pub fn write_files(dir: &Path, episodes: &[EpisodeRecord], policy: &[u8]) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     policy_file::write_atomic(&dir.join("log.csv"), episodes_csv(episodes).as_bytes())?;
     policy_file::write_atomic(&dir.join("policy.phrl"), policy)
 }

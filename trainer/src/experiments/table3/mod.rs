@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use phaserl_export::Variant;
 
+use crate::Result;
 use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::algos::ddpg::CriticAction;
 use crate::envs::Body;
@@ -36,7 +37,6 @@ use crate::experiments::run::{Checkpointing, EnvSpec};
 use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
 use crate::experiments::tables::{EvalRecord, read_eval};
 use crate::policy_file;
-use crate::{Error, Result};
 
 /// The short budget S in environment steps (L is four times this): where DDPG and TD3 start to
 /// hop on Hopper and walk on Walker2d.
@@ -427,7 +427,7 @@ impl Sweep {
             &env,
             &stats,
         );
-        let json = serde_json::to_string(&record).map_err(|e| Error::Usage(e.to_string()))?;
+        let json = serde_json::to_string(&record)?;
         policy_file::write_atomic(&folder.join("eval.json"), json.as_bytes())
     }
 

@@ -233,10 +233,7 @@ impl EvalRecord {
 
 /// A run's `eval.json`.
 pub fn read_eval(path: &Path) -> Result<EvalRecord> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
     serde_json::from_str(&text).map_err(|e| Error::Usage(format!("{}: {e}", path.display())))
 }
 
@@ -260,7 +257,7 @@ pub fn execute(dir: &Path, planned: &PlannedRun, episodes: usize) -> Result<()> 
         &planned.spec.env,
         &stats,
     );
-    let json = serde_json::to_string(&record).map_err(|e| Error::Usage(e.to_string()))?;
+    let json = serde_json::to_string(&record)?;
     policy_file::write_atomic(&folder.join("eval.json"), json.as_bytes())
 }
 
