@@ -52,7 +52,7 @@ pub fn trainer(e: phaserl_trainer::Error) -> PyErr {
         E::Runtime(r) => runtime(r),
         E::File { .. } | E::Export(_) => PolicyFileError::new_err(e.to_string()),
         E::Io { .. } => PyOSError::new_err(e.to_string()),
-        E::Usage(m) => PyValueError::new_err(m),
+        E::Usage(m) | E::Mismatch(m) => PyValueError::new_err(m),
         _ => TrainingError::new_err(e.to_string()),
     }
 }

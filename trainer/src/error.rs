@@ -36,6 +36,19 @@ pub enum Error {
         /// What went wrong.
         source: std::io::Error,
     },
+    /// Parts that do not fit together: a policy and an environment of different widths or
+    /// action spaces, a learner and a task of the wrong kind, a network too big for the format.
+    #[error("{0}")]
+    Mismatch(String),
+    /// A replay that does not reproduce its log, from the step named on.
+    #[error("replay differs from the log at step {step}")]
+    Replay {
+        /// The first step that differs.
+        step: u64,
+    },
+    /// A helper thread could not be started or did not finish.
+    #[error("thread: {0}")]
+    Thread(String),
     /// A JSON value could not be written or read.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),

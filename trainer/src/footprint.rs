@@ -86,9 +86,9 @@ fn stack_depth(bytes: &[u8]) -> Result<usize> {
             let untouched = deepest_untouched(low);
             Ok(top.saturating_sub(untouched))
         })
-        .map_err(|e| Error::Usage(format!("cannot start the measuring thread: {e}")))?
+        .map_err(|e| Error::Thread(format!("cannot start the measuring thread: {e}")))?
         .join()
-        .map_err(|_| Error::Usage("the stack measurement failed".into()))??;
+        .map_err(|_| Error::Thread("the stack measurement failed".into()))??;
     if measured >= PAINT {
         return Err(Error::Usage(format!(
             "one step used more than the {PAINT} bytes painted"

@@ -94,7 +94,7 @@ pub fn tabulate(policy: &[u8], samples: usize, interpolation: Interpolation) -> 
                     tabulate_gate(&values, k, f, &coefficients, &mut payload, t);
                 }
             }
-            _ => return Err(Error::Usage("layer kinds differ".into())),
+            _ => return Err(Error::Mismatch("layer kinds differ".into())),
         }
     }
     Ok(encode_to_vec_with(&header, &payload, old.encoding())?)

@@ -27,7 +27,7 @@ pub struct PolicyMeta<'a> {
 }
 
 fn u32_of(v: usize, what: &str) -> Result<u32> {
-    u32::try_from(v).map_err(|_| Error::Usage(format!("{what} {v} does not fit a policy file")))
+    u32::try_from(v).map_err(|_| Error::Mismatch(format!("{what} {v} does not fit a policy file")))
 }
 
 fn dense_spec(l: &DenseShape) -> Result<LayerSpec> {
@@ -86,7 +86,7 @@ struct Network<'a> {
 
 fn encode_network(net: &Network<'_>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
     let too_many = || {
-        Error::Usage(format!(
+        Error::Mismatch(format!(
             "a policy file holds at most {} layers",
             phaserl_export::MAX_LAYERS
         ))
@@ -111,9 +111,9 @@ fn encode_network(net: &Network<'_>, meta: &PolicyMeta<'_>) -> Result<Vec<u8>> {
             payload.extend_from_slice(low);
             payload.extend_from_slice(high);
         }
-        (Head::Actor, None) => return Err(Error::Usage("an actor needs action bounds".into())),
+        (Head::Actor, None) => return Err(Error::Mismatch("an actor needs action bounds".into())),
         (Head::QValues, Some(_)) => {
-            return Err(Error::Usage("a Q policy has no action bounds".into()));
+            return Err(Error::Mismatch("a Q policy has no action bounds".into()));
         }
         (Head::QValues, None) => {}
     }

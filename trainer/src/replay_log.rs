@@ -20,7 +20,8 @@ impl Recorder {
     pub fn new(policy: &Policy<'_>, environment: &str, seed: u64) -> Result<Self> {
         let net = policy.network();
         let header = net.file().header();
-        let dim = |v: usize| u32::try_from(v).map_err(|_| Error::Usage("width too large".into()));
+        let dim =
+            |v: usize| u32::try_from(v).map_err(|_| Error::Mismatch("width too large".into()));
         let action = match header.head {
             phaserl_export::Head::QValues => ActionKind::Discrete,
             phaserl_export::Head::Actor => ActionKind::Continuous {
@@ -64,7 +65,7 @@ impl Recorder {
         let continuous;
         let action = match decision.action {
             Action::Discrete(a) => LoggedAction::Discrete(
-                u32::try_from(a).map_err(|_| Error::Usage("action index too large".into()))?,
+                u32::try_from(a).map_err(|_| Error::Mismatch("action index too large".into()))?,
             ),
             Action::Continuous(values) => {
                 continuous = f32_bytes(values);

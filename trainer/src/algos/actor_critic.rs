@@ -324,7 +324,7 @@ impl ActorCriticTraining {
 fn bounds<E: Environment + ?Sized>(env: &E) -> Result<(Vec<f32>, Vec<f32>)> {
     match env.action_space() {
         ActionSpace::Continuous { low, high } => Ok((low, high)),
-        ActionSpace::Discrete(_) => Err(Error::Usage(
+        ActionSpace::Discrete(_) => Err(Error::Mismatch(
             "DDPG and TD3 need a continuous task (hopper-v5, walker2d-v5)".into(),
         )),
     }

@@ -286,7 +286,7 @@ impl<A: QAgent> DqnTraining<A> {
         make: impl FnOnce(usize, usize, &mut Xoshiro256PlusPlus) -> Result<A>,
     ) -> Result<Self> {
         let ActionSpace::Discrete(actions) = env.action_space() else {
-            return Err(crate::Error::Usage(
+            return Err(crate::Error::Mismatch(
                 "Q-learning needs a discrete action space".into(),
             ));
         };

@@ -58,9 +58,8 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
     if r.is_exact() {
         Ok(())
     } else {
-        Err(Error::Usage(format!(
-            "replay differs from the log at step {}",
-            step.unwrap_or(0)
-        )))
+        Err(Error::Replay {
+            step: step.unwrap_or(0) as u64,
+        })
     }
 }

@@ -85,7 +85,7 @@ pub fn evaluate_recorded<E: Environment>(
     if let Some(p) = policy {
         let want = p.network().observation_dim();
         if want != env.observation_dim() {
-            return Err(Error::Usage(format!(
+            return Err(Error::Mismatch(format!(
                 "the policy reads {want} observation values, the environment gives {}",
                 env.observation_dim()
             )));
@@ -136,7 +136,7 @@ pub fn evaluate_recorded<E: Environment>(
                     d.action
                 }
                 (Some(_), _) => {
-                    return Err(Error::Usage(
+                    return Err(Error::Mismatch(
                         "the policy's actions do not fit the task's action space".into(),
                     ));
                 }

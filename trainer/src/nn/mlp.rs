@@ -391,7 +391,7 @@ pub(crate) fn stage_inputs<T: Scalar>(
     x: &mut Vec<T>,
 ) -> Result<(), crate::Error> {
     if obs.len() != batch * od || phases.len() != batch {
-        return Err(crate::Error::Usage(format!(
+        return Err(crate::Error::Mismatch(format!(
             "batch of {batch}: expected {} observation values and {batch} phases, got {} and {}",
             batch * od,
             obs.len(),
