@@ -1,1 +1,2 @@
-include!("trainer/build.rs");
+//! The root package's build script: the trainer's rpath to MuJoCo, for its tests and examples.
+include!("trainer/rpath.rs");

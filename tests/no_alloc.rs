@@ -24,16 +24,21 @@ fn note_allocation() {
     }
 }
 
+// SAFETY: every call goes straight to the system allocator with the caller's own arguments, so
+// `GlobalAlloc`'s contract holds as it does for `System`; counting touches only a thread-local.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         note_allocation();
+        // SAFETY: the caller's `layout` satisfies `alloc`'s contract.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System` (every allocation here does) with this `layout`.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         note_allocation();
+        // SAFETY: as for `dealloc`, and the caller's `new_size` satisfies `realloc`'s contract.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }

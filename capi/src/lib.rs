@@ -8,7 +8,6 @@
 
 #![no_std]
 #![allow(non_camel_case_types)]
-#![deny(unsafe_op_in_unsafe_fn)]
 
 use core::ffi::{c_char, c_int};
 use core::mem::{align_of, size_of};
@@ -20,23 +19,41 @@ use phaserl_runtime::{Action, Error, Observation, PhaseEstimator, Policy, SliceW
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum phaserl_status {
+    /// Success.
     PHASERL_OK = 0,
+    /// A required pointer is NULL.
     PHASERL_NULL_ARGUMENT = 1,
+    /// Less memory than `phaserl_memory_size()`.
     PHASERL_MEMORY_TOO_SMALL = 2,
+    /// An output or action buffer is too short.
     PHASERL_BUFFER_TOO_SMALL = 3,
+    /// The policy bytes end early.
     PHASERL_FILE_TRUNCATED = 4,
+    /// Not a phaserl policy file.
     PHASERL_FILE_BAD_MAGIC = 5,
+    /// A format version this runtime does not read.
     PHASERL_FILE_VERSION = 6,
+    /// The CRC-32 does not match: corrupted.
     PHASERL_FILE_CHECKSUM = 7,
+    /// Header, shapes or values are invalid.
     PHASERL_FILE_INVALID = 8,
+    /// The phase is NaN or infinite.
     PHASERL_NON_FINITE_PHASE = 9,
+    /// An observation value is NaN or infinite.
     PHASERL_NON_FINITE_OBSERVATION = 10,
+    /// `obs_len` differs from the policy's.
     PHASERL_OBSERVATION_LENGTH = 11,
+    /// The network produced a NaN or infinite output.
     PHASERL_NON_FINITE_OUTPUT = 12,
+    /// Not an episode log, or its widths differ.
     PHASERL_LOG_INVALID = 13,
+    /// The log was recorded with another policy file.
     PHASERL_LOG_OTHER_POLICY = 14,
+    /// A step's outputs or action differ from the log.
     PHASERL_REPLAY_MISMATCH = 15,
+    /// The policy carries no phase estimator.
     PHASERL_NO_ESTIMATOR = 16,
+    /// Anything else (a future error of the runtime).
     PHASERL_OTHER = 99,
 }
 

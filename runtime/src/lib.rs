@@ -1,6 +1,5 @@
 #![doc = include_str!("../README.md")]
 #![no_std]
-#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 #[cfg(not(any(feature = "f32", feature = "f16", feature = "i8")))]

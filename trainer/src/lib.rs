@@ -4,8 +4,6 @@
 //! The trainer reuses the runtime's phase function and evaluates exported policies through the
 //! runtime, so what it reports is what a device computes.
 
-#![warn(missing_docs)]
-
 pub mod algos;
 #[cfg(feature = "mujoco")]
 pub mod bench;

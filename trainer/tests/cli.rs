@@ -304,6 +304,45 @@ fn a_toml_config_stands_in_for_flags_and_the_command_line_wins() {
         read(&b),
         "the config and the flags trained different runs"
     );
+    // Each run folder says how it was made, in a form --config reads: every flag the run used,
+    // defaults included, so the same run trains again from it.
+    let written = std::fs::read_to_string(a.join("config.toml")).unwrap();
+    for line in [
+        "env = \"freeway\"",
+        "setting = \"4:8,pi:0\"",
+        "algo = \"dqn\"",
+        "variant = \"phase\"",
+        "k = 4",
+        "seed = 2",
+        "steps = 1500",
+        "lr = 0.0001",
+        "gamma = 0.99",
+        "target_period = 500",
+        "checkpoint_every = 10000",
+    ] {
+        assert!(
+            written.lines().any(|l| l == line),
+            "no {line:?} in\n{written}"
+        );
+    }
+    assert_eq!(
+        written,
+        std::fs::read_to_string(b.join("config.toml")).unwrap()
+    );
+    let d = tmp("cfg-d");
+    ok(&phaserl(&[
+        "train",
+        "--config",
+        a.join("config.toml").to_str().unwrap(),
+        "--quiet",
+        "--out",
+        d.to_str().unwrap(),
+    ]));
+    assert_eq!(read(&a), read(&d), "config.toml did not make the same run");
+    assert_eq!(
+        std::fs::read(a.join("log.csv")).unwrap(),
+        std::fs::read(d.join("log.csv")).unwrap()
+    );
     ok(&phaserl(&[
         "train",
         "--config",
@@ -784,6 +823,25 @@ fn train_ddpg_fine_tune_on_hopper_and_eval_it() {
     assert!(
         printed.contains("phase estimator in the policy: height obs[0], velocity obs[6], 8 phases")
     );
+    // The run's config.toml trains the same run again, bit for bit.
+    let again = tmp("ddpg-ft-again");
+    let config = out.join("config.toml");
+    ok(&phaserl(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+        "--quiet",
+    ]));
+    for file in ["policy.phrl", "log.csv", "eval.csv", "config.toml"] {
+        assert_eq!(
+            std::fs::read(out.join(file)).unwrap(),
+            std::fs::read(again.join(file)).unwrap(),
+            "{file} differs when trained from {}",
+            config.display()
+        );
+    }
     let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
     assert!(log.starts_with("episode,env_step,start_phase,steps,return\n"));
     let policy = out.join("policy.phrl");
@@ -1341,4 +1399,119 @@ fn progress_is_lines_when_not_a_terminal() {
             .all(|l| l.contains("/3000: ") && l.contains("mean return")),
         "{err}"
     );
+}
+
+/// `act --obs-file`: CSV steps from a file or standard input, with an optional header whose
+/// `phase` column gives each step's phase, act exactly as the same steps given with `--obs`.
+#[test]
+fn act_reads_a_sequence_from_csv() {
+    use std::io::Write as _;
+    let p = tmp("csv-gru.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "3,4,2",
+        "--recurrent",
+        "--variant",
+        "phase",
+        "--out",
+        ps,
+    ]));
+    let expected = ok(&phaserl(&[
+        "act",
+        ps,
+        "--obs",
+        "0.1,0.2,0.3;0.4,-0.5,0.6;1,2,3",
+        "--phase",
+        "0.5;-1.25;7",
+        "--json",
+    ]));
+    assert_eq!(expected.lines().count(), 3);
+    let csv = tmp("steps.csv");
+    std::fs::write(
+        &csv,
+        "# three steps\nx0,phase,x1,x2\n0.1,0.5,0.2,0.3\n\n0.4,-1.25,-0.5,0.6\n1,7,2,3\n",
+    )
+    .unwrap();
+    let c = csv.to_str().unwrap();
+    assert_eq!(
+        ok(&phaserl(&["act", ps, "--obs-file", c, "--json"])),
+        expected
+    );
+    // From standard input, without a header, the phases given by --phase.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_phaserl"))
+        .args([
+            "act",
+            ps,
+            "--obs-file",
+            "-",
+            "--phase",
+            "0.5;-1.25;7",
+            "--json",
+        ])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0.1,0.2,0.3\n0.4,-0.5,0.6\n1,2,3\n")
+        .unwrap();
+    assert_eq!(ok(&child.wait_with_output().unwrap()), expected);
+    // One clear error each: a value that is not a number (naming its line), both --obs and
+    // --obs-file, a phase given twice, and an empty file.
+    std::fs::write(&csv, "phase,a,b,c\n0.5,1,2,3\n0.5,1,x,3\n").unwrap();
+    let err = fails_cleanly(&phaserl(&["act", ps, "--obs-file", c]));
+    assert!(err.contains("line 3") && err.contains(c), "{err}");
+    fails_cleanly(&phaserl(&["act", ps, "--obs-file", c, "--obs", "1,2,3"]));
+    std::fs::write(&csv, "phase,a,b,c\n0.5,1,2,3\n").unwrap();
+    let err = fails_cleanly(&phaserl(&["act", ps, "--obs-file", c, "--phase", "1"]));
+    assert!(err.contains("phase"), "{err}");
+    std::fs::write(&csv, "# nothing\n").unwrap();
+    fails_cleanly(&phaserl(&["act", ps, "--obs-file", c]));
+}
+
+/// `plot`: one PNG of several runs' curves; `seedN` folders under one parent are one curve.
+#[test]
+fn plot_draws_runs_into_one_png() {
+    let runs = tmp("plot-runs");
+    let seed = |n: u32| runs.join(format!("seed{n}"));
+    for n in [1, 2] {
+        ok(&phaserl(&[
+            "train",
+            "--env",
+            "wind",
+            "--steps",
+            "1500",
+            "--seed",
+            &n.to_string(),
+            "--quiet",
+            "--out",
+            seed(n).to_str().unwrap(),
+        ]));
+    }
+    let png = tmp("curves.png");
+    let (s1, s2, out) = (
+        seed(1).to_str().unwrap().to_owned(),
+        seed(2).to_str().unwrap().to_owned(),
+        png.to_str().unwrap().to_owned(),
+    );
+    let printed = ok(&phaserl(&["plot", &s1, &s2, "--out", &out]));
+    assert!(printed.contains("1 curve from 2 runs"), "{printed}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    let printed = ok(&phaserl(&["plot", &s1, &s2, "--each", "--out", &out]));
+    assert!(printed.contains("2 curves from 2 runs"), "{printed}");
+    // No eval.csv in a DQN run: the error names the file. A run's own log is never the output.
+    let err = fails_cleanly(&phaserl(&["plot", &s1, "--eval", "--out", &out]));
+    assert!(err.contains("eval.csv"), "{err}");
+    let log = seed(1).join("log.csv");
+    let before = std::fs::read(&log).unwrap();
+    fails_cleanly(&phaserl(&["plot", &s1, "--out", log.to_str().unwrap()]));
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+    fails_cleanly(&phaserl(&["plot", "--out", &out]));
 }

@@ -1,7 +1,7 @@
 //! Backpropagation through time for the (phase-functioned) GRU against central finite
 //! differences over whole sequences with a different phase at every step, knots included.
 
-use phaserl_trainer::nn::{GruCache, GruShape, Par, PhaseMix};
+use phaserl_trainer::nn::{GruCache, GruShape, Par, PhaseMix, SequenceGradients};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
@@ -12,14 +12,12 @@ struct Case {
     xs: Vec<Vec<f64>>,
     mixes: Vec<PhaseMix>,
     r: Vec<Vec<f64>>,
-    batch: usize,
 }
 
 /// `L = sum_t r_t . h_t`, so `dL/dh_t = r_t`.
 fn loss(c: &Case, params: &[f64], xs: &[Vec<f64>]) -> f64 {
     let mut cache = GruCache::default();
-    c.shape
-        .forward(params, xs, &c.mixes, c.batch, &mut cache, Par::Seq);
+    c.shape.forward(params, xs, &c.mixes, &mut cache, Par::Seq);
     (0..xs.len())
         .map(|t| {
             cache
@@ -78,11 +76,10 @@ fn check(control_points: usize, seed: u64) {
         xs,
         mixes,
         r,
-        batch,
     };
 
     let mut cache = GruCache::default();
-    shape.forward(&params, &c.xs, &c.mixes, batch, &mut cache, Par::Seq);
+    shape.forward(&params, &c.xs, &c.mixes, &mut cache, Par::Seq);
     let mut grads = vec![0.0; params.len()];
     let mut d_xs = vec![Vec::new(); steps];
     shape.backward(
@@ -90,8 +87,10 @@ fn check(control_points: usize, seed: u64) {
         &c.mixes,
         &mut cache,
         &c.r,
-        &mut grads,
-        Some(&mut d_xs),
+        SequenceGradients {
+            params: &mut grads,
+            inputs: Some(&mut d_xs),
+        },
         Par::Seq,
     );
 

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::replay::Batch;
-use crate::nn::{gemm_flops, pair, par_from_threads, record_gemms, replay_gemms};
+use crate::nn::{GemmShape, pair, par_from_threads, record_gemms};
 use crate::{Error, Result};
 
 mod quantization;
@@ -146,6 +146,44 @@ fn median_rate<S>(
     Ok(rates[rates.len() / 2])
 }
 
+/// Calls faer on `shapes` once, with buffers prepared by the caller (`bufs[i]` = `(c, a, b)`),
+/// each operand laid out as the traced call had it. With `threads > 1` the calls are dealt
+/// round-robin to that many threads, each running its share sequentially: what faer alone does
+/// with the update's GEMMs spread over threads.
+fn replay_gemms(shapes: &[GemmShape], bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)], threads: usize) {
+    use faer::{Accum, MatMut, MatRef, Par};
+    use rayon::prelude::*;
+    let one = |s: &GemmShape, (c, a, b): &mut (Vec<f32>, Vec<f32>, Vec<f32>)| {
+        let c = MatMut::from_row_major_slice_mut(c, s.m, s.n);
+        let a = if s.a_transposed {
+            MatRef::from_row_major_slice(a, s.k, s.m).transpose()
+        } else {
+            MatRef::from_row_major_slice(a, s.m, s.k)
+        };
+        let b = if s.b_transposed {
+            MatRef::from_row_major_slice(b, s.n, s.k).transpose()
+        } else {
+            MatRef::from_row_major_slice(b, s.k, s.n)
+        };
+        faer::linalg::matmul::matmul(c, Accum::Replace, a, b, 1.0, Par::Seq);
+    };
+    if threads <= 1 {
+        for (s, b) in shapes.iter().zip(bufs) {
+            one(s, b);
+        }
+        return;
+    }
+    let mut groups: Vec<Vec<_>> = (0..threads).map(|_| Vec::new()).collect();
+    for (i, pair) in shapes.iter().zip(bufs.iter_mut()).enumerate() {
+        groups[i % threads].push(pair);
+    }
+    groups.into_par_iter().for_each(|g| {
+        for (s, b) in g {
+            one(s, b);
+        }
+    });
+}
+
 fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Result<Row> {
     let par = par_from_threads(threads);
     let fresh = || {
@@ -173,7 +211,7 @@ fn measure(variant: Variant, batch: usize, threads: usize, a: &BenchArgs) -> Res
 
     let mut ddpg = fresh()?;
     let (_, shapes) = record_gemms(|| ddpg.update(&data, &mut rng, par));
-    let flops: u64 = shapes.iter().map(|s| gemm_flops(s.m, s.n, s.k)).sum();
+    let flops: u64 = shapes.iter().map(|s| 2 * (s.m * s.n * s.k) as u64).sum();
     let buffers = || {
         Ok(shapes
             .iter()

@@ -8,8 +8,13 @@ pub(super) struct ActArgs {
     policy: PathBuf,
     /// The observation, comma-separated; several steps separated by `;` run as one sequence
     /// from a zero hidden state ("0.1,0.2;0.3,0.4").
-    #[arg(long, allow_hyphen_values = true)]
-    obs: String,
+    #[arg(long, allow_hyphen_values = true, required_unless_present = "obs_file")]
+    obs: Option<String>,
+    /// The observations as CSV, one step a line (`-`: standard input), run as one sequence. An
+    /// optional header names the columns; a column named `phase` gives each step's phase.
+    /// Blank lines and lines starting with `#` are skipped.
+    #[arg(long, value_name = "FILE", conflicts_with = "obs")]
+    obs_file: Option<PathBuf>,
     /// The phase in radians; with several steps, one per step separated by `;` (or one for all).
     /// Default 0; a policy with a phase estimator computes its phase itself and takes none.
     #[arg(long, allow_hyphen_values = true)]
@@ -39,7 +44,9 @@ struct ActJson<'a> {
 
 pub(super) fn act(a: ActArgs) -> Result<()> {
     if let Some(record) = &a.record {
-        check_output("--record", record, &[&a.policy])?;
+        let mut inputs = vec![a.policy.as_path()];
+        inputs.extend(a.obs_file.as_deref());
+        check_output("--record", record, &inputs)?;
     }
     let bytes = policy_file::read_policy(&a.policy)?;
     let policy = Policy::from_bytes(&bytes)?;
@@ -55,23 +62,35 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
             })
             .collect()
     };
-    let obs = a
-        .obs
-        .split(';')
-        .map(|s| numbers(s, "obs"))
-        .collect::<Result<Vec<_>>>()?;
+    let (obs, file_phases) = match (&a.obs, &a.obs_file) {
+        (Some(text), _) => (
+            text.split(';')
+                .map(|s| numbers(s, "obs"))
+                .collect::<Result<Vec<_>>>()?,
+            None,
+        ),
+        (None, Some(path)) => read_obs_file(path)?,
+        (None, None) => return Err(Error::Usage("give --obs or --obs-file".into())),
+    };
     let mut estimator = policy.estimator()?;
-    if estimator.is_some() && a.phase.is_some() {
+    if estimator.is_some() && (a.phase.is_some() || file_phases.is_some()) {
         return Err(Error::Usage(
-            "this policy computes its phase with its estimator: leave out --phase".into(),
+            "this policy computes its phase with its estimator: leave out --phase (and the \
+             phase column)"
+                .into(),
         ));
     }
-    let mut phases = match (&mut estimator, &a.phase) {
-        (Some(e), _) => obs
+    if a.phase.is_some() && file_phases.is_some() {
+        return Err(Error::Usage(
+            "--phase and the --obs-file's phase column both give the phase: keep one".into(),
+        ));
+    }
+    let mut phases = match (&mut estimator, &a.phase, file_phases) {
+        (Some(e), _, _) => obs
             .iter()
             .map(|o| e.phase(o))
             .collect::<std::result::Result<Vec<_>, _>>()?,
-        (None, Some(p)) => p
+        (None, Some(p), _) => p
             .split(';')
             .map(|s| match numbers(s, "phase")?[..] {
                 [phase] => Ok(phase),
@@ -82,8 +101,12 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
                 ))),
             })
             .collect::<Result<Vec<_>>>()?,
-        (None, None) => vec![0.0],
+        (None, None, Some(from_file)) => from_file,
+        (None, None, None) => vec![0.0],
     };
+    if obs.is_empty() {
+        return Err(Error::Usage("no observation to act on".into()));
+    }
     if phases.len() == 1 {
         phases = vec![phases[0]; obs.len()];
     }
@@ -130,4 +153,61 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
         policy_file::write_atomic(path, &log.into_bytes())?;
     }
     Ok(())
+}
+
+/// Each step's observation and, where given, each step's phase.
+type Steps = (Vec<Vec<f32>>, Option<Vec<f32>>);
+
+/// The steps of an `--obs-file`: each line's observation and, where the header names a `phase`
+/// column, each line's phase.
+fn read_obs_file(path: &std::path::Path) -> Result<Steps> {
+    let text = if path.as_os_str() == "-" {
+        std::io::read_to_string(std::io::stdin())
+            .map_err(Error::io(std::path::Path::new("stdin")))?
+    } else {
+        std::fs::read_to_string(path).map_err(Error::io(path))?
+    };
+    let name = if path.as_os_str() == "-" {
+        "stdin".to_owned()
+    } else {
+        path.display().to_string()
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+        .peekable();
+    // A first line that is not all numbers is the header.
+    let mut phase_column = None;
+    if let Some((_, first)) = lines.peek()
+        && first.split(',').any(|v| v.trim().parse::<f32>().is_err())
+    {
+        let columns: Vec<&str> = first.split(',').map(str::trim).collect();
+        phase_column = columns.iter().position(|c| *c == "phase");
+        lines.next();
+    }
+    let mut obs = Vec::new();
+    let mut phases = phase_column.map(|_| Vec::new());
+    for (number, line) in lines {
+        let mut values = line
+            .split(',')
+            .map(|v| {
+                v.trim().parse::<f32>().map_err(|e| {
+                    Error::Usage(format!("--obs-file {name} line {number}: {v:?}: {e}"))
+                })
+            })
+            .collect::<Result<Vec<f32>>>()?;
+        if let (Some(at), Some(phases)) = (phase_column, &mut phases) {
+            if at >= values.len() {
+                return Err(Error::Usage(format!(
+                    "--obs-file {name} line {number}: no phase column (it is column {})",
+                    at + 1
+                )));
+            }
+            phases.push(values.remove(at));
+        }
+        obs.push(values);
+    }
+    Ok((obs, phases))
 }

@@ -29,12 +29,14 @@ macro_rules! outln {
 pub(crate) use outln;
 
 mod act;
+mod config;
 mod demo;
 mod eval;
 mod export;
 mod footprint;
 mod init;
 mod inspect;
+mod plot;
 mod replay;
 mod reproduce;
 mod rollout;
@@ -47,6 +49,7 @@ use export::*;
 use footprint::*;
 use init::*;
 use inspect::*;
+use plot::*;
 use replay::*;
 use reproduce::*;
 use rollout::*;
@@ -93,6 +96,9 @@ enum Command {
     /// Step a MuJoCo task from a given state through the actions in a CSV file and print one
     /// JSON line per step (obs, reward, terminated), to compare against another simulator.
     Rollout(RolloutArgs),
+    /// Draw the learning curves of one or more run folders (training returns, or with --eval
+    /// the evaluations during training) into one PNG.
+    Plot(PlotArgs),
     /// Re-export a `phase` policy as a precomputed phase table (N weight sets around the cycle,
     /// served by nearest sample or linear interpolation).
     Export(ExportArgs),
@@ -129,59 +135,6 @@ impl From<ActivationArg> for Activation {
             ActivationArg::Tanh => Activation::Tanh,
         }
     }
-}
-
-/// Replaces `--config FILE` by the flags the TOML file holds: `key = value` becomes
-/// `--key value`, `key = true` a bare `--key` (false leaves it out), arrays join with commas.
-/// They go right after the command name, so flags written on the command line override them.
-fn expand_config(args: Vec<OsString>) -> Result<Vec<OsString>> {
-    let Some(at) = args.iter().position(|a| a == "--config") else {
-        return Ok(args);
-    };
-    let path = args
-        .get(at + 1)
-        .ok_or_else(|| Error::Usage("--config needs a file".into()))?;
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_string_lossy().into_owned(),
-        source,
-    })?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e| Error::Usage(format!("{}: {e}", path.to_string_lossy())))?;
-    let scalar = |v: &toml::Value| match v {
-        toml::Value::String(s) => Some(s.clone()),
-        toml::Value::Integer(i) => Some(i.to_string()),
-        toml::Value::Float(f) => Some(f.to_string()),
-        _ => None,
-    };
-    let mut flags = Vec::new();
-    for (key, value) in &table {
-        let flag = OsString::from(format!("--{}", key.replace('_', "-")));
-        match value {
-            toml::Value::Boolean(true) => flags.push(flag),
-            toml::Value::Boolean(false) => {}
-            toml::Value::Array(items) => {
-                let parts: Option<Vec<String>> = items.iter().map(scalar).collect();
-                let joined = parts.ok_or_else(|| {
-                    Error::Usage(format!(
-                        "config key {key}: arrays of strings or numbers only"
-                    ))
-                })?;
-                flags.extend([flag, OsString::from(joined.join(","))]);
-            }
-            v => {
-                let s = scalar(v)
-                    .ok_or_else(|| Error::Usage(format!("config key {key}: unsupported value")))?;
-                flags.extend([flag, OsString::from(s)]);
-            }
-        }
-    }
-    let mut out: Vec<OsString> = args[..at].to_vec();
-    out.extend(args[at + 2..].iter().cloned());
-    // After the program name and the command.
-    let split = 2.min(out.len());
-    out.splice(split..split, flags);
-    Ok(out)
 }
 
 /// A grid cell written `x,y`.
@@ -329,7 +282,7 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let args = expand_config(args.into_iter().map(Into::into).collect())?;
+    let args = config::expand_config(args.into_iter().map(Into::into).collect())?;
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
         Err(e) if e.use_stderr() => {
@@ -357,6 +310,7 @@ where
         Command::Footprint(a) => footprint(a),
         Command::Rollout(a) => rollout(a),
         Command::Export(a) => export(a),
+        Command::Plot(a) => plot(a),
     }
 }
 
@@ -486,7 +440,7 @@ mod tests {
     fn every_command_has_help() {
         let cli = Cli::command();
         let names: Vec<&str> = cli.get_subcommands().map(|c| c.get_name()).collect();
-        assert_eq!(names.len(), 12, "{names:?}");
+        assert_eq!(names.len(), 13, "{names:?}");
         for sub in cli.get_subcommands() {
             assert!(
                 sub.get_about().is_some(),

@@ -1,5 +1,6 @@
 //! `phaserl train`: the grid worlds (DQN, DRQN) and the MuJoCo tasks (DDPG, TD3).
 
+use super::config::RunConfig;
 use super::*;
 
 #[derive(clap::Args, Debug)]
@@ -202,6 +203,7 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
         frames,
     };
     let _folder = run::RunFolder::claim(&a.out, a.resume, a.force)?;
+    write_config(&a, grid_config(&spec, &a))?;
     let (bar, on_episode) = training_progress(spec.dqn.steps, a.quiet, 100)?;
     let ck = run::Checkpointing {
         dir: &a.out,
@@ -214,6 +216,125 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
     run::write(&a.out, &out)?;
     print_wrote(&a.out, out.episodes.len());
     Ok(())
+}
+
+/// Writes `OUT/config.toml`, unless a resumed run's folder has one already (a resumed run's
+/// flags are the first run's, or its checkpoint refuses them: the file stays as it was).
+fn write_config(a: &TrainArgs, config: RunConfig) -> Result<()> {
+    if a.resume && a.out.join("config.toml").exists() {
+        return Ok(());
+    }
+    config.write(&a.out)
+}
+
+/// What every run's configuration starts with: the task, the learner, the variant, the seed.
+fn common_config(a: &TrainArgs, algo: &str, variant: &Variant, seed: u64) -> RunConfig {
+    let mut c = RunConfig::new();
+    c.string("env", a.task.env.name())
+        .string("algo", algo)
+        .string("variant", variant.name());
+    if let Variant::Functioned { control_points } = *variant {
+        c.integer("k", u64::from(control_points));
+    }
+    c.integer("seed", seed);
+    c
+}
+
+/// `OUT/config.toml` for a DQN or DRQN run.
+fn grid_config(spec: &crate::experiments::run::RunSpec, a: &TrainArgs) -> RunConfig {
+    use crate::experiments::run::EnvSpec;
+    let mut c = common_config(a, spec.algorithm(), &spec.variant, spec.seed);
+    match &spec.env {
+        EnvSpec::Freeway { setting } => {
+            c.string("setting", setting);
+        }
+        EnvSpec::Wind { p_wind, directions } => {
+            c.float("p-wind", p_wind)
+                .integer("directions", u64::from(*directions));
+        }
+        EnvSpec::Locomotion { .. } => {}
+    }
+    let d = &spec.dqn;
+    c.integer("steps", d.steps)
+        .float("lr", d.lr)
+        .float("gamma", d.gamma)
+        .integer("batch", d.batch as u64)
+        .integer("target-period", d.target_period)
+        .integer("epsilon-decay", d.epsilon_decay)
+        .float("epsilon-end", d.epsilon_end)
+        .integer("learning-starts", d.learning_starts)
+        .integer("updates-per-step", u64::from(d.updates_per_step))
+        .flag("huber", d.huber);
+    if let Some(r) = &spec.recurrent {
+        c.integer("sequence-length", r.length as u64)
+            .integer("burn-in", r.burn_in as u64);
+    }
+    c.integer("checkpoint-every", a.checkpoint_every)
+        .comment(&format!(
+            "Fixed for {} (no flag): hidden {:?}, replay {}, epsilon from {}, {} frame(s).",
+            spec.algorithm(),
+            d.hidden,
+            d.replay,
+            d.epsilon_start,
+            spec.frames
+        ));
+    c
+}
+
+/// `OUT/config.toml` for a DDPG or TD3 run.
+fn locomotion_config(
+    spec: &crate::experiments::locomotion::LocomotionSpec,
+    a: &TrainArgs,
+) -> RunConfig {
+    let config = &spec.config;
+    let mut c = common_config(a, config.learner.name(), &spec.variant, spec.seed);
+    c.string("protocol", spec.protocol.name())
+        .integer("steps", spec.short_steps);
+    if let Some(e) = &spec.estimator {
+        c.string(
+            "estimator",
+            &format!(
+                "{},{},{},{},{}",
+                e.height_index, e.velocity_index, e.phases, e.low, e.high
+            ),
+        );
+    }
+    let nets = &config.nets;
+    c.float("actor-lr", nets.actor_lr)
+        .float("critic-lr", nets.critic_lr)
+        .float("tau", nets.tau)
+        .float("gamma", nets.gamma)
+        .integer("batch", config.batch as u64)
+        .integer("learning-starts", config.learning_starts)
+        .string(
+            "critic-action",
+            match nets.critic_action {
+                crate::algos::ddpg::CriticAction::FirstLayer => "first-layer",
+                crate::algos::ddpg::CriticAction::Input => "input",
+            },
+        );
+    match &spec.eval {
+        Some(e) => c
+            .integer("eval-every", e.every)
+            .integer("eval-episodes", e.episodes as u64)
+            .integer("eval-seed", e.seed),
+        None => c.integer("eval-every", 0),
+    };
+    c.integer("threads", spec.threads as u64)
+        .integer("checkpoint-every", a.checkpoint_every)
+        .comment(&format!(
+            "Fixed for {} (no flag): hidden {:?}, replay {}, exploration {:?}, twin critics {}, \
+             policy delay {}, target noise {} clipped to {}.",
+            config.learner.name(),
+            nets.hidden,
+            config.replay,
+            config.exploration,
+            nets.twin_critics,
+            nets.policy_delay,
+            nets.target_noise,
+            nets.target_noise_clip
+        ));
+    c
 }
 
 /// Says on stderr where a resumed run picked up.
@@ -400,6 +521,7 @@ fn train_locomotion(a: TrainArgs) -> Result<()> {
         eval: periodic_eval(ac)?,
     };
     let _folder = crate::experiments::run::RunFolder::claim(&a.out, a.resume, a.force)?;
+    write_config(&a, locomotion_config(&spec, &a))?;
     let total = protocol.total_steps(spec.short_steps);
     let (bar, on_episode) = training_progress(total, a.quiet, 20)?;
     let shown = bar.clone();

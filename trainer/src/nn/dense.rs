@@ -4,15 +4,15 @@
 
 use std::ops::Range;
 
-use faer::{MatMut, Par};
+use faer::Par;
 use phaserl_export::Activation;
-use phaserl_runtime::ControlPoints;
 use rand::{Rng, RngExt};
 
 use super::activation::{ActivationGrad, BiasActivation, RowSums, activate_all};
+use super::gemm::{product, rows, rows_mut};
 use super::mix::{mix_sets, spread_sets};
 use super::simd::vectorized;
-use super::{GroupSet, PhaseGroup, PhaseMix, Scalar, gemm, pair};
+use super::{GroupSet, PhaseMix, Scalar, pair};
 
 /// One dense layer's shape. Its parameters are a slice: `weights[cp][out][in]`, then
 /// `bias[cp][out]`, the policy file's order.
@@ -67,7 +67,13 @@ impl DenseShape {
             PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
                 z.resize(batch * width, T::from_f32(0.0));
-                gemm::nt(z, x, w, batch, width, self.inputs, false, Par::Seq);
+                product(
+                    rows_mut(z, batch, width),
+                    rows(x, batch, self.inputs),
+                    rows(w, width, self.inputs).transpose(),
+                    false,
+                    Par::Seq,
+                );
                 for ((zs, ys), cps) in z
                     .chunks_exact(width)
                     .zip(y.chunks_exact_mut(out))
@@ -145,15 +151,26 @@ impl DenseShape {
         if mid == 0 || !two_threads(par) {
             return self.affine(x, w, b, y);
         }
-        let rows = x.len() / inputs;
-        let (left, right) =
-            MatMut::from_row_major_slice_mut(&mut *y, rows, out).split_at_col_mut(mid);
+        let rows_n = x.len() / inputs;
+        let (left, right) = rows_mut(&mut *y, rows_n, out).split_at_col_mut(mid);
         let (w_left, w_right) = w[..out * inputs].split_at(mid * inputs);
+        let (x, right_width) = (rows(x, rows_n, inputs), out - mid);
         pair::join(
-            || gemm::nt_into(left, x, w_left, inputs, false, Par::Seq),
-            || gemm::nt_into(right, x, w_right, inputs, false, Par::Seq),
+            || {
+                product(
+                    left,
+                    x,
+                    rows(w_left, mid, inputs).transpose(),
+                    false,
+                    Par::Seq,
+                )
+            },
+            || {
+                let w_right = rows(w_right, right_width, inputs).transpose();
+                product(right, x, w_right, false, Par::Seq);
+            },
         );
-        self.rows_side_by_side(par, rows, y, |y, _| {
+        self.rows_side_by_side(par, rows_n, y, |y, _| {
             vectorized(BiasActivation {
                 activation: self.activation,
                 y,
@@ -164,11 +181,17 @@ impl DenseShape {
 
     /// `y = act(x W^T + b)` for the rows of `x`, one weight set.
     fn affine<T: Scalar>(&self, x: &[T], w: &[T], b: &[T], y: &mut [T]) {
-        let (out, rows) = (self.outputs, x.len() / self.inputs);
-        gemm::nt(y, x, w, rows, out, self.inputs, false, Par::Seq);
+        let (out, n) = (self.outputs, x.len() / self.inputs);
+        product(
+            rows_mut(&mut y[..n * out], n, out),
+            rows(x, n, self.inputs),
+            rows(w, out, self.inputs).transpose(),
+            false,
+            Par::Seq,
+        );
         vectorized(BiasActivation {
             activation: self.activation,
-            y: &mut y[..rows * out],
+            y: &mut y[..n * out],
             b: &b[..out],
         });
     }
@@ -190,44 +213,21 @@ impl DenseShape {
         pair::join(|| f(top, 0..half), || f(bottom, half..batch));
     }
 
-    /// Backward pass. `dy` holds the loss gradient with respect to `y` on entry (it is
-    /// overwritten). Parameter gradients are added to `grads` when it is given (a caller that
-    /// only needs the input gradient, like DDPG's actor step through the critic, skips their
-    /// GEMM); the input gradient is written to `dx` when asked for. `dz` is the `z` the forward
-    /// pass used.
-    #[allow(clippy::too_many_arguments)]
+    /// Backward pass through `pass`, whose scratch `dz` was the forward pass's `z`. `dy` holds
+    /// the loss gradient with respect to `y` on entry (it is overwritten). What it computes
+    /// besides is what `want` asks for: parameter gradients added to `want.params` (a caller
+    /// that only needs the input gradient, like DDPG's actor step through the critic, skips
+    /// their GEMM), the input gradient written to `want.inputs`.
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
-        x: &[T],
-        y: &[T],
+        pass: ForwardPass<'_, T>,
         dy: &mut [T],
-        mix: &PhaseMix,
         dz: &mut Vec<T>,
-        grads: Option<&mut [T]>,
-        dx: Option<&mut [T]>,
+        want: Gradients<'_, T>,
         par: Par,
     ) {
-        self.backward_from(params, x, y, dy, mix, dz, grads, dx, 0, par);
-    }
-
-    /// [`Self::backward`] with the input gradient only for inputs `dx_from..` (`dx` is
-    /// `batch x (inputs - dx_from)`): DDPG's actor step wants the critic's gradient with respect
-    /// to the action, which enters last, and nothing else.
-    #[allow(clippy::too_many_arguments)]
-    pub fn backward_from<T: Scalar>(
-        &self,
-        params: &[T],
-        x: &[T],
-        y: &[T],
-        dy: &mut [T],
-        mix: &PhaseMix,
-        dz: &mut Vec<T>,
-        grads: Option<&mut [T]>,
-        dx: Option<&mut [T]>,
-        dx_from: usize,
-        par: Par,
-    ) {
+        let ForwardPass { x, y, mix } = pass;
         let batch = x.len() / self.inputs;
         let out = self.outputs;
         vectorized(ActivationGrad {
@@ -236,13 +236,15 @@ impl DenseShape {
             y,
         });
         let (w, _) = params.split_at(self.weight_len());
-        let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
-        if let PhaseMix::Grouped { groups, blends, .. } = mix
-            && self.control_points > 1
-        {
-            self.backward_grouped(w, x, dy, groups, blends, dz, grads, dx, dx_from, par);
+        if matches!(mix, PhaseMix::Grouped { .. }) && self.control_points > 1 {
+            self.backward_grouped(w, pass, dy, dz, want, par);
             return;
         }
+        let Gradients {
+            params: grads,
+            inputs: dx,
+        } = want;
+        let mut grads = grads.map(|g| g.split_at_mut(self.weight_len()));
         let (dz, width): (&[T], usize) = match mix {
             PhaseMix::Phase { samples, .. } if self.control_points > 1 => {
                 let width = self.control_points * out;
@@ -290,12 +292,21 @@ impl DenseShape {
             two_threads(par),
             || {
                 if let Some((gw, _)) = grads {
-                    gemm::tn(gw, dz, x, width, inputs, batch, true, Par::Seq);
+                    let dz = rows(dz, batch, width).transpose();
+                    product(
+                        rows_mut(gw, width, inputs),
+                        dz,
+                        rows(x, batch, inputs),
+                        true,
+                        Par::Seq,
+                    );
                 }
             },
             || {
-                if let Some(dx) = dx {
-                    gemm::nn_from(dx, dz, w, batch, inputs, dx_from, width, false, Par::Seq);
+                if let Some((dx, from)) = dx {
+                    let w = rows(w, width, inputs).subcols(from, inputs - from);
+                    let dx = rows_mut(dx, batch, inputs - from);
+                    product(dx, rows(dz, batch, width), w, false, Par::Seq);
                 }
             },
         );
@@ -304,20 +315,25 @@ impl DenseShape {
     /// [`Self::backward`] for a grouped mix: per group, `dW_g = dY_g^T X_g` goes to the group's
     /// control point, or (off a knot) is spread over its four with their coefficients;
     /// `dX_g = dY_g W_g` uses the set the forward pass blended.
-    #[allow(clippy::too_many_arguments)]
     fn backward_grouped<T: Scalar>(
         &self,
         w: &[T],
-        x: &[T],
+        pass: ForwardPass<'_, T>,
         dy: &[T],
-        groups: &[PhaseGroup],
-        blended: &[ControlPoints],
         scratch: &mut Vec<T>,
-        grads: Option<(&mut [T], &mut [T])>,
-        dx: Option<&mut [T]>,
-        dx_from: usize,
+        want: Gradients<'_, T>,
         par: Par,
     ) {
+        let PhaseMix::Grouped {
+            groups,
+            blends: blended,
+            ..
+        } = pass.mix
+        else {
+            return;
+        };
+        let x = pass.x;
+        let grads = want.params.map(|g| g.split_at_mut(self.weight_len()));
         let (out, inputs) = (self.outputs, self.inputs);
         let set = out * inputs;
         let kept = blended.len() * (set + out);
@@ -347,13 +363,11 @@ impl DenseShape {
                     sums: gbg,
                     rows: dyg,
                 });
-                gemm::tn(
-                    gwg,
-                    dyg,
-                    xg,
-                    out,
-                    inputs,
-                    g.rows.len(),
+                let n = g.rows.len();
+                product(
+                    rows_mut(gwg, out, inputs),
+                    rows(dyg, n, out).transpose(),
+                    rows(xg, n, inputs),
                     matches!(g.set, GroupSet::Knot(_)),
                     Par::Seq,
                 );
@@ -362,7 +376,9 @@ impl DenseShape {
             spread_sets(db, out, blended, gb);
         };
         let input_side = || {
-            let Some(dx) = dx else { return };
+            let Some((dx, dx_from)) = want.inputs else {
+                return;
+            };
             for g in groups {
                 let wg = match g.set {
                     GroupSet::Knot(i) => &w[i * set..(i + 1) * set],
@@ -371,14 +387,11 @@ impl DenseShape {
                 let dyg = &dy[g.rows.start * out..g.rows.end * out];
                 let wide = inputs - dx_from;
                 let dxg = &mut dx[g.rows.start * wide..g.rows.end * wide];
-                gemm::nn_from(
-                    dxg,
-                    dyg,
-                    wg,
-                    g.rows.len(),
-                    inputs,
-                    dx_from,
-                    out,
+                let n = g.rows.len();
+                product(
+                    rows_mut(dxg, n, wide),
+                    rows(dyg, n, out),
+                    rows(wg, out, inputs).subcols(dx_from, wide),
                     false,
                     Par::Seq,
                 );
@@ -386,6 +399,28 @@ impl DenseShape {
         };
         pair::join_if(two_threads(par), weight_side, input_side);
     }
+}
+
+/// One forward pass of a layer, as its backward pass needs it: the input, the output (after
+/// the activation), and the phase mix.
+#[derive(Clone, Copy)]
+pub struct ForwardPass<'a, T> {
+    /// The layer's input, `batch x inputs`.
+    pub x: &'a [T],
+    /// The layer's output, `batch x outputs`.
+    pub y: &'a [T],
+    /// How the batch's phases mixed the weight sets.
+    pub mix: &'a PhaseMix,
+}
+
+/// What a backward pass is asked for besides the gradient it passes down.
+pub struct Gradients<'a, T> {
+    /// The parameters' gradients, in the parameters' order: added to.
+    pub params: Option<&'a mut [T]>,
+    /// The gradient with respect to the inputs `from..` only, `batch x (inputs - from)`:
+    /// written. DDPG's actor step wants the critic's gradient with respect to the action,
+    /// which enters last, and nothing else.
+    pub inputs: Option<(&'a mut [T], usize)>,
 }
 
 /// Whether `par` asks for a second thread: then a pass's independent halves go to [`pair`].

@@ -12,7 +12,7 @@ use phaserl_export::Activation;
 use rand::Rng;
 
 use super::activation::sigmoid;
-use super::{DenseShape, PhaseMix, Scalar};
+use super::{DenseShape, ForwardPass, Gradients, PhaseMix, Scalar};
 
 /// A GRU layer's shape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -23,6 +23,14 @@ pub struct GruShape {
     pub hidden: usize,
     /// Weight sets per gate: 1 (plain) or `k`.
     pub control_points: usize,
+}
+
+/// What backpropagation through time is asked for.
+pub struct SequenceGradients<'a, T> {
+    /// The parameters' gradients, summed over the steps: added to.
+    pub params: &'a mut [T],
+    /// Each step's input gradient, `batch x inputs`: written, when given.
+    pub inputs: Option<&'a mut [Vec<T>]>,
 }
 
 /// What a sequence forward pass keeps for BPTT.
@@ -76,34 +84,37 @@ impl GruShape {
         [&params[..n], &params[n..2 * n], &params[2 * n..3 * n]]
     }
 
-    /// Runs `steps` steps over `batch` sequences from a zero hidden state. `xs[t]` is step `t`'s
-    /// input (`batch x inputs`), `mixes[t]` its phase mix. The hidden states are in the cache.
+    /// Runs a batch of sequences from a zero hidden state. `xs[t]` is step `t`'s input
+    /// (`batch x inputs`, the same batch at every step), `mixes[t]` its phase mix. The hidden
+    /// states are in the cache.
     pub fn forward<T: Scalar>(
         &self,
         params: &[T],
         xs: &[Vec<T>],
         mixes: &[PhaseMix],
-        batch: usize,
         cache: &mut GruCache<T>,
         par: Par,
     ) {
-        self.forward_from(params, None, xs, mixes, batch, cache, par);
+        self.forward_from(params, None, xs, mixes, cache, par);
     }
 
     /// [`forward`](Self::forward) from the hidden state `start` (`batch x hidden`; zero when
     /// `None`), as an agent acting one step at a time needs.
-    #[allow(clippy::too_many_arguments)]
     pub fn forward_from<T: Scalar>(
         &self,
         params: &[T],
         start: Option<&[T]>,
         xs: &[Vec<T>],
         mixes: &[PhaseMix],
-        batch: usize,
         cache: &mut GruCache<T>,
         par: Par,
     ) {
         let (h_w, i_w) = (self.hidden, self.inputs);
+        let batch = match (xs.first(), start) {
+            (Some(x), _) => x.len() / i_w.max(1),
+            (None, Some(h)) => h.len() / h_w.max(1),
+            (None, None) => 0,
+        };
         let gate = self.gate();
         let [pz, pr, ph] = self.gates(params);
         let steps = xs.len();
@@ -156,19 +167,23 @@ impl GruShape {
         }
     }
 
-    /// Backpropagation through time. `d_h[t]` is the loss gradient with respect to the hidden
-    /// state after step `t` (from whatever reads it); parameter gradients are added to `grads`
-    /// (summed over steps, as in the paper); input gradients go to `d_xs[t]` when asked for.
+    /// Backpropagation through time over the last forward pass, whose phase mixes were
+    /// `mixes`. `d_h[t]` is the loss gradient with respect to the hidden state after step `t`
+    /// (from whatever reads it); parameter gradients are added to `want.params` (summed over
+    /// steps, as in the paper); input gradients go to `want.inputs[t]` when asked for.
     pub fn backward<T: Scalar>(
         &self,
         params: &[T],
         mixes: &[PhaseMix],
         cache: &mut GruCache<T>,
         d_h: &[Vec<T>],
-        grads: &mut [T],
-        mut d_xs: Option<&mut [Vec<T>]>,
+        want: SequenceGradients<'_, T>,
         par: Par,
     ) {
+        let SequenceGradients {
+            params: grads,
+            inputs: mut d_xs,
+        } = want;
         let (h_w, i_w, batch) = (self.hidden, self.inputs, cache.batch);
         let gate = self.gate();
         let [pz, pr, ph] = self.gates(params);
@@ -198,17 +213,16 @@ impl GruShape {
             let mut d_h_prev: Vec<T> = dh.iter().zip(z).map(|(&d, &z)| d * (one - z)).collect();
             // Candidate gate, over [r h, x].
             let ones = vec![one; batch * h_w];
-            gate.backward(
-                ph,
-                &cache.rhx[t],
-                &ones,
-                &mut d_cand,
-                &mixes[t],
-                &mut cache.scratch,
-                Some(&mut *gh),
-                Some(&mut d_in),
-                par,
-            );
+            let pass = ForwardPass {
+                x: &cache.rhx[t],
+                y: &ones,
+                mix: &mixes[t],
+            };
+            let want = Gradients {
+                params: Some(&mut *gh),
+                inputs: Some((&mut d_in, 0)),
+            };
+            gate.backward(ph, pass, &mut d_cand, &mut cache.scratch, want, par);
             let mut d_r = vec![T::from_f32(0.0); batch * h_w];
             let mut d_x = vec![T::from_f32(0.0); batch * i_w];
             // The candidate read r * h: split its input gradient between r, h and x.
@@ -227,17 +241,16 @@ impl GruShape {
             }
             // Update and reset gates, over [h, x].
             for (p, g, d) in [(pz, &mut *gz, &mut d_z), (pr, &mut *gr, &mut d_r)] {
-                gate.backward(
-                    p,
-                    &cache.hx[t],
-                    &ones,
-                    d,
-                    &mixes[t],
-                    &mut cache.scratch,
-                    Some(g),
-                    Some(&mut d_in),
-                    par,
-                );
+                let pass = ForwardPass {
+                    x: &cache.hx[t],
+                    y: &ones,
+                    mix: &mixes[t],
+                };
+                let want = Gradients {
+                    params: Some(g),
+                    inputs: Some((&mut d_in, 0)),
+                };
+                gate.backward(p, pass, d, &mut cache.scratch, want, par);
                 for s in 0..batch {
                     let row = &d_in[s * (h_w + i_w)..(s + 1) * (h_w + i_w)];
                     for (dp, &v) in d_h_prev[s * h_w..(s + 1) * h_w].iter_mut().zip(&row[..h_w]) {

@@ -6,7 +6,7 @@ use phaserl_runtime::math::normalise;
 use phaserl_runtime::math::phase_inputs;
 use rand::Rng;
 
-use super::{DenseShape, PhaseMix, Scalar};
+use super::{DenseShape, ForwardPass, Gradients, PhaseMix, Scalar};
 
 /// Per-entry observation normalisation, `(x - mean) / std`, stored in the policy file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -354,18 +354,17 @@ impl<T: Scalar> Mlp<T> {
             } else {
                 d_in.take()
             };
-            layer.backward_from(
-                &self.params[range.clone()],
-                &cache.acts[l],
-                &cache.acts[l + 1],
-                &mut grad,
-                &mix,
-                &mut cache.scratch[l],
-                grads.as_deref_mut().map(|g| &mut g[range]),
-                dx,
-                if l == 0 { from } else { 0 },
-                par,
-            );
+            let pass = ForwardPass {
+                x: &cache.acts[l],
+                y: &cache.acts[l + 1],
+                mix: &mix,
+            };
+            let want = Gradients {
+                params: grads.as_deref_mut().map(|g| &mut g[range.clone()]),
+                inputs: dx.map(|d| (d, if l == 0 { from } else { 0 })),
+            };
+            let p = &self.params[range];
+            layer.backward(p, pass, &mut grad, &mut cache.scratch[l], want, par);
             std::mem::swap(&mut grad, &mut grad_next);
         }
         if let (Some(order), Some(d)) = (mix.order(), d_in) {

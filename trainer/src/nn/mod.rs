@@ -33,13 +33,15 @@ pub mod pair;
 mod recurrent;
 mod scalar;
 mod simd;
+mod trace;
 
 pub use adam::{Adam, AdamPart, SoftTarget};
-pub use dense::DenseShape;
+pub use dense::{DenseShape, ForwardPass, Gradients};
 pub use faer::Par;
-pub use gemm::{GemmKind, GemmShape, gemm_flops, par_from_threads, record_gemms, replay_gemms};
-pub use gru::{GruCache, GruShape};
+pub use gemm::par_from_threads;
+pub use gru::{GruCache, GruShape, SequenceGradients};
 pub use mix::{GroupSet, PhaseGroup, PhaseMix};
 pub use mlp::{Mlp, MlpCache, ObsNorm};
 pub use recurrent::{RecurrentCache, RecurrentNet};
 pub use scalar::Scalar;
+pub use trace::{GemmShape, record_gemms};

@@ -7,7 +7,9 @@ use phaserl_export::{Activation, Variant};
 use rand::Rng;
 
 use super::mlp::stage_inputs;
-use super::{DenseShape, GruCache, GruShape, PhaseMix, Scalar};
+use super::{
+    DenseShape, ForwardPass, Gradients, GruCache, GruShape, PhaseMix, Scalar, SequenceGradients,
+};
 
 /// A GRU, then dense layers.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -170,7 +172,6 @@ impl<T: Scalar> RecurrentNet<T> {
             start,
             &xs,
             &cache.mixes,
-            batch,
             &mut cache.gru,
             par,
         );
@@ -219,17 +220,16 @@ impl<T: Scalar> RecurrentNet<T> {
                 let mut dx = vec![T::from_f32(0.0); grad.len() / layer.outputs * layer.inputs];
                 let p = &self.params[g + at..g + at + layer.param_len()];
                 let (x, y) = (&cache.acts[t][l], &cache.acts[t][l + 1]);
-                layer.backward(
-                    p,
+                let pass = ForwardPass {
                     x,
                     y,
-                    &mut grad,
-                    &cache.mixes[t],
-                    &mut cache.scratch,
-                    Some(&mut g_head[at..at + layer.param_len()]),
-                    Some(&mut dx),
-                    par,
-                );
+                    mix: &cache.mixes[t],
+                };
+                let want = Gradients {
+                    params: Some(&mut g_head[at..at + layer.param_len()]),
+                    inputs: Some((&mut dx, 0)),
+                };
+                layer.backward(p, pass, &mut grad, &mut cache.scratch, want, par);
                 grad = dx;
             }
             d_hidden.push(grad);
@@ -239,8 +239,10 @@ impl<T: Scalar> RecurrentNet<T> {
             &cache.mixes,
             &mut cache.gru,
             &d_hidden,
-            g_gru,
-            None,
+            SequenceGradients {
+                params: g_gru,
+                inputs: None,
+            },
             par,
         );
     }

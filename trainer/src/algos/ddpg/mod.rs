@@ -26,7 +26,10 @@ use crate::algos::noise::standard_normal;
 use crate::algos::replay::Batch;
 use crate::nn::{Adam, Mlp, Par, pair};
 use critic::{Critic, CriticCache};
-use update::{Networks, Workspace, critic_step_overlapped, following, td_targets, threads_of};
+use update::{
+    Networks, Workspace, critic_loss, critic_step_overlapped, following, following_critic,
+    online_values, td_targets, threads_of,
+};
 
 /// Where the critic takes the action in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -242,11 +245,35 @@ impl Ddpg {
         }
     }
 
+    /// One update's schedule: which passes run side by side, in what order. The maths of each
+    /// pass is in `update`.
     fn step(&mut self, batch: &Batch, rng: &mut Xoshiro256PlusPlus, par: Par) -> Result<f32> {
         let n = batch.len();
-        let threads = threads_of(par);
-        let parallel = threads > 1;
-        let (gamma, scale) = (self.config.gamma, 1.0 / n as f32);
+        let parallel = threads_of(par) > 1;
+        let scale = 1.0 / n as f32;
+        self.draw_target_noise(n, rng);
+        let actor_due =
+            (self.updates + 1).is_multiple_of(u64::from(self.config.policy_delay.max(1)));
+        let (net, w, gamma) = (&self.net, &mut self.work, self.config.gamma);
+        // The bootstrap targets beside the online critics' Q(s, a) and the actor's mu(s).
+        let (bootstrap, online) = pair::join_if(
+            parallel,
+            || td_targets(net, batch, gamma, &self.target_noise, &mut w.target),
+            || online_values(net, batch, actor_due, &mut w.online),
+        );
+        bootstrap?;
+        online?;
+        let (loss, d_q) = critic_loss(&w.online.q, &w.target.targets, scale);
+        self.critic_steps(&d_q, actor_due, par);
+        self.updates += 1;
+        if actor_due {
+            self.actor_step(batch, scale, par)?;
+        }
+        Ok(loss)
+    }
+
+    /// TD3's clipped Gaussian noise on the target actions (DDPG draws none).
+    fn draw_target_noise(&mut self, n: usize, rng: &mut Xoshiro256PlusPlus) {
         self.target_noise.clear();
         if self.config.target_noise > 0.0 {
             let (sd, clip) = (self.config.target_noise, self.config.target_noise_clip);
@@ -254,165 +281,99 @@ impl Ddpg {
             self.target_noise
                 .extend((0..width).map(|_| (sd * standard_normal(rng)).clamp(-clip, clip)));
         }
-        let actor_due =
-            (self.updates + 1).is_multiple_of(u64::from(self.config.policy_delay.max(1)));
-        let net = &self.net;
+    }
+
+    /// Each critic's backward pass and Adam step for the loss gradients `d_q`; the critics'
+    /// targets follow them in their Adam steps when the actor (and so the targets) is due, as
+    /// the actor step does not read them. DDPG's one critic overlaps its body's and head's
+    /// work on two threads; twin critics' backward passes run side by side.
+    fn critic_steps(&mut self, d_q: &[Vec<f32>], actor_due: bool, par: Par) {
+        let (threads, parallel, tau) = (threads_of(par), threads_of(par) > 1, self.config.tau);
         let w = &mut self.work;
-        let critics = net.critics.len();
-        w.critics.resize_with(critics, CriticCache::grouping_phases);
-        w.q.resize_with(critics, Vec::new);
-        w.critic_grads.resize_with(critics, Default::default);
-
-        // The bootstrap targets beside the online critics' Q(s, a) and the actor's mu(s) (the
-        // actor does not change before its own step).
-        let (bootstrap, online) = pair::join_if(
-            parallel,
-            || {
-                td_targets(
-                    net,
-                    batch,
-                    gamma,
-                    &self.target_noise,
-                    &mut w.actor_target,
-                    &mut w.critic_target,
-                    &mut w.next_actions,
-                    &mut w.next_q,
-                    &mut w.targets,
-                )
-            },
-            || -> Result<()> {
-                for ((critic, cache), q) in net.critics.iter().zip(&mut w.critics).zip(&mut w.q) {
-                    q.clear();
-                    q.extend_from_slice(critic.forward(
-                        &batch.obs,
-                        &batch.actions,
-                        &batch.phases,
-                        cache,
-                        Par::Seq,
-                    )?);
-                }
-                if actor_due {
-                    w.actions.clear();
-                    w.actions.extend_from_slice(net.actor.forward(
-                        &batch.obs,
-                        &batch.phases,
-                        n,
-                        &mut w.actor,
-                        Par::Seq,
-                    )?);
-                }
-                Ok(())
-            },
-        );
-        bootstrap?;
-        online?;
-
-        // Each critic: minimise mean (Q(s, a) - y)^2; twin critics' backward passes side by side.
-        let mut loss = 0.0;
-        for q in &w.q {
-            loss += q
-                .iter()
-                .zip(&w.targets)
-                .map(|(q, y)| (q - y) * (q - y))
-                .sum::<f32>()
-                * scale;
-        }
-        let targets = &w.targets;
-        let d_q_of = |q: &[f32]| -> Vec<f32> {
-            q.iter()
-                .zip(targets)
-                .map(|(q, y)| 2.0 * (q - y) * scale)
-                .collect()
-        };
+        w.critic_grads
+            .resize_with(self.net.critics.len(), Default::default);
         // Zero: the last Adam step cleared them.
         for (grads, critic) in w.critic_grads.iter_mut().zip(&self.net.critics) {
             let [body, head] = grads;
             body.resize(critic.body_params(), 0.0);
             head.resize(critic.head.params().len(), 0.0);
         }
-        // The critics' targets follow them in their Adam steps when the actor (and so the
-        // targets) is due: the actor step does not read them.
-        let tau = self.config.tau;
         let net = &mut self.net;
         match (
             &mut net.critics[..],
             &mut net.critic_targets[..],
             &mut self.critic_opts[..],
-            &mut w.critics[..],
-            &w.q[..],
+            &mut w.online.critics[..],
+            d_q,
             &mut w.critic_grads[..],
         ) {
-            ([critic], [target], [opts], [cache], [q], [grads]) if parallel => {
-                let target = actor_due.then_some(target);
-                critic_step_overlapped(critic, target, opts, cache, &d_q_of(q), grads, tau, par);
+            ([critic], [target], [opts], [cache], [d_q], [grads]) if parallel => {
+                let targets = if actor_due {
+                    following_critic(target, tau)
+                } else {
+                    [None, None]
+                };
+                critic_step_overlapped(critic, targets, opts, cache, d_q, grads, par);
             }
-            (critics, critic_targets, opts, caches, qs, grads) => {
-                // Twin critics' backward passes side by side.
+            (critics, critic_targets, opts, caches, d_q, grads) => {
                 let backward =
-                    |c: &Critic, k: &mut CriticCache, q: &[f32], g: &mut [Vec<f32>; 2]| {
+                    |c: &Critic, k: &mut CriticCache, d_q: &[f32], g: &mut [Vec<f32>; 2]| {
                         let [body, head] = g;
-                        c.backward(k, &d_q_of(q), (body, head), par);
+                        c.backward(k, d_q, (body, head), par);
                     };
                 match (&*critics, caches, &mut *grads) {
                     ([c0, c1], [k0, k1], [g0, g1]) => {
                         pair::join_if(
                             parallel,
-                            || backward(c0, k0, &qs[0], g0),
-                            || backward(c1, k1, &qs[1], g1),
+                            || backward(c0, k0, &d_q[0], g0),
+                            || backward(c1, k1, &d_q[1], g1),
                         );
                     }
                     (cs, ks, gs) => {
-                        for (((c, k), q), g) in cs.iter().zip(ks).zip(qs).zip(gs.iter_mut()) {
-                            backward(c, k, q, g);
+                        for (((c, k), d), g) in cs.iter().zip(ks).zip(d_q).zip(gs.iter_mut()) {
+                            backward(c, k, d, g);
                         }
                     }
                 }
                 for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in
                     critics.iter_mut().zip(critic_targets).zip(opts).zip(grads)
                 {
+                    let [t_body, t_head] = if actor_due {
+                        following_critic(target, tau)
+                    } else {
+                        [None, None]
+                    };
                     if let Some(online) = &mut critic.body {
-                        let t = target.body.as_mut().filter(|_| actor_due);
-                        let t = t.map(|b| following(b, tau));
-                        body_opt.step_tracked(online.params_mut(), g_body, t, threads);
+                        body_opt.step_tracked(online.params_mut(), g_body, t_body, threads);
                     }
-                    let t = actor_due.then(|| following(&mut target.head, tau));
-                    head_opt.step_tracked(critic.head.params_mut(), g_head, t, threads);
+                    head_opt.step_tracked(critic.head.params_mut(), g_head, t_head, threads);
                 }
             }
         }
-        self.updates += 1;
-        if !actor_due {
-            return Ok(loss);
-        }
+    }
 
-        let net = &self.net;
+    /// The actor's step: up the first critic's gradient with respect to the action at
+    /// `mu(s)`, then Adam, with the actor's target following.
+    fn actor_step(&mut self, batch: &Batch, scale: f32, par: Par) -> Result<()> {
+        let (net, w) = (&self.net, &mut self.work);
         let critic = &net.critics[0];
-        critic.forward(
-            &batch.obs,
-            &w.actions,
-            &batch.phases,
-            &mut w.critics[0],
-            par,
-        )?;
-        let d_q = vec![-scale; n];
-        critic.action_gradient(&mut w.critics[0], &d_q, &mut w.d_actions, par);
+        let cache = &mut w.online.critics[0];
+        critic.forward(&batch.obs, &w.online.actions, &batch.phases, cache, par)?;
+        let d_q = vec![-scale; batch.len()];
+        critic.action_gradient(cache, &d_q, &mut w.d_actions, par);
         w.actor_grads.resize(net.actor.params().len(), 0.0);
-        net.actor.backward(
-            &mut w.actor,
-            &w.d_actions,
-            Some(&mut w.actor_grads),
-            None,
-            par,
-        );
+        let grads = Some(&mut w.actor_grads[..]);
+        net.actor
+            .backward(&mut w.online.actor, &w.d_actions, grads, None, par);
         let net = &mut self.net;
-        let target = following(&mut net.actor_target, tau);
+        let target = following(&mut net.actor_target, self.config.tau);
         self.actor_opt.step_tracked(
             net.actor.params_mut(),
             &mut w.actor_grads,
             Some(target),
-            threads,
+            threads_of(par),
         );
-        Ok(loss)
+        Ok(())
     }
 }
 
