@@ -15,6 +15,7 @@ fn tmp(name: &str) -> PathBuf {
 fn tiny() -> SweepSize {
     SweepSize {
         seeds: 1,
+        recurrent_seeds: 1,
         steps: 1500,
         episodes: 20,
     }

@@ -21,7 +21,8 @@ pub(super) struct ReproduceArgs {
     /// A reduced sweep (2 seeds, 5,000 steps, 100 evaluation episodes) for smoke tests.
     #[arg(long)]
     quick: bool,
-    /// Seeds per cell (default 5, table3 3; 2 with --quick).
+    /// Seeds per cell (default: tables 1 and 2 20 per DQN cell and 10 per DRQN cell, table3 3;
+    /// 2 with --quick). Given, every cell gets this many.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     seeds: Option<u64>,
     /// Print every run as one shell command per line instead of running them (table3: in
@@ -70,7 +71,9 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     } else {
         tables::SweepSize::FULL
     };
-    size.seeds = a.seeds.unwrap_or(size.seeds);
+    if let Some(n) = a.seeds {
+        (size.seeds, size.recurrent_seeds) = (n, n);
+    }
     let families: Vec<tables::Family> = match a.algo {
         None => tables::Family::ALL.to_vec(),
         Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
@@ -99,14 +102,21 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     let start = std::time::Instant::now();
+    let mut done_before = 0;
     if a.collect.is_none() {
-        let bar = runs_bar(runs.len(), 0)?;
-        tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
+        // A run whose eval.json exists finished in an earlier invocation: the sweep resumes.
+        let (done, todo): (Vec<&tables::PlannedRun>, Vec<&tables::PlannedRun>) = runs
+            .iter()
+            .partition(|r| dir.join(&r.folder).join("eval.json").exists());
+        done_before = done.len();
+        let todo: Vec<tables::PlannedRun> = todo.into_iter().cloned().collect();
+        let bar = runs_bar(runs.len(), done_before)?;
+        tables::execute_all(&dir, &todo, size.episodes, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
     let finished = tables::collect(&dir, &runs)?;
     let results = results_dir(&a, &dir)?;
-    let mut header = format!("Made by {}.", made_by(&a, &dir, start, 0));
+    let mut header = format!("Made by {}.", made_by(&a, &dir, start, done_before));
     let mut curves_md = String::from("\n## Learning curves\n\n");
     for (row, env) in table.rows().iter().enumerate() {
         for &family in &families {

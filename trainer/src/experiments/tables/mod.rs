@@ -91,8 +91,10 @@ pub const VARIANTS: [Variant; 4] = [
 /// How big a sweep is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SweepSize {
-    /// Seeds per cell.
+    /// Seeds per feed-forward (DQN) cell.
     pub seeds: u64,
+    /// Seeds per recurrent (DRQN) cell.
+    pub recurrent_seeds: u64,
     /// Training steps per run.
     pub steps: u64,
     /// Evaluation episodes per run (and for the random row).
@@ -100,15 +102,19 @@ pub struct SweepSize {
 }
 
 impl SweepSize {
-    /// The paper's protocol: 50,000 steps, 1000 evaluation episodes; 5 seeds.
+    /// The paper's protocol, 50,000 steps and 1000 evaluation episodes, at 20 seeds per
+    /// feed-forward cell and 10 per recurrent one (the paper reports no seed count): enough for
+    /// the interquartile mean's bootstrap interval to separate bimodal outcomes.
     pub const FULL: SweepSize = SweepSize {
-        seeds: 5,
+        seeds: 20,
+        recurrent_seeds: 10,
         steps: 50_000,
         episodes: 1000,
     };
     /// A smoke test that finishes in well under two minutes.
     pub const QUICK: SweepSize = SweepSize {
         seeds: 2,
+        recurrent_seeds: 2,
         steps: 5_000,
         episodes: 100,
     };
@@ -162,7 +168,11 @@ impl Table {
         for (row, env) in self.rows().into_iter().enumerate() {
             for &family in families {
                 for variant in VARIANTS {
-                    for seed in 1..=size.seeds {
+                    let seeds = match family {
+                        Family::FeedForward => size.seeds,
+                        Family::Recurrent => size.recurrent_seeds,
+                    };
+                    for seed in 1..=seeds {
                         let (base, recurrent, frames) = match family {
                             Family::FeedForward => (DqnConfig::default(), None, 3),
                             Family::Recurrent => {

@@ -374,8 +374,8 @@ pub fn markdown(
     let _ = writeln!(s, "# {title}\n\n{header}\n");
     let _ = writeln!(
         s,
-        "Each cell: mean steps, mean return of {} greedy episodes from (5, 0), evaluated through the runtime on the exported policy, averaged over {} seeds, each ± its 95% interval across seeds (Student's t). Training: {} environment steps per run; DQN with the defaults of `DqnConfig::default()` on the current and two previous frames, DRQN with `DqnConfig::drqn()` and `SequenceConfig::default()` on the current frame only (identical for every variant within a family). Random: a uniformly random policy, {} episodes, ± the 95% interval across episodes.\n",
-        size.episodes, size.seeds, size.steps, size.episodes
+        "Each cell: mean steps, mean return of {} greedy episodes from (5, 0), evaluated through the runtime on the exported policy, averaged over {} seeds per DQN cell and {} per DRQN cell, each ± its 95% interval across seeds (Student's t). Training: {} environment steps per run; DQN with the defaults of `DqnConfig::default()` on the current and two previous frames, DRQN with `DqnConfig::drqn()` and `SequenceConfig::default()` on the current frame only (identical for every variant within a family). Random: a uniformly random policy, {} episodes, ± the 95% interval across episodes.\n",
+        size.episodes, size.seeds, size.recurrent_seeds, size.steps, size.episodes
     );
     let random: Vec<EvalStats> = table
         .rows()
