@@ -5,10 +5,10 @@
 //! runtime, so what it reports is what a device computes.
 
 pub mod algos;
-#[cfg(feature = "mujoco")]
+#[cfg(feature = "cli")]
 pub mod bench;
 pub mod checkpoint;
-#[cfg(feature = "mujoco")]
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod describe;
 pub mod envs;
