@@ -1515,3 +1515,36 @@ fn plot_draws_runs_into_one_png() {
     assert_eq!(std::fs::read(&log).unwrap(), before);
     fails_cleanly(&phaserl(&["plot", "--out", &out]));
 }
+
+/// `init` and `inspect` count a policy's parameters the same way, for Q heads and for actors
+/// (whose action bounds are not parameters).
+#[test]
+fn init_and_inspect_count_the_same_parameters() {
+    let p = tmp("count.phrl");
+    let ps = p.to_str().unwrap();
+    for extra in [&["--head", "actor"][..], &[], &["--recurrent"]] {
+        let mut args = vec!["init", "--arch", "11,30,30,3", "--variant", "phase"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", ps]);
+        let wrote = ok(&phaserl(&args));
+        let counted = |text: &str, before: &str, after: &str| -> u64 {
+            let at = text
+                .find(after)
+                .unwrap_or_else(|| panic!("{after:?} in {text}"));
+            let start = text[..at].rfind(before).unwrap() + before.len();
+            text[start..at].trim().parse().unwrap()
+        };
+        let by_init = counted(&wrote, ",", " parameters)");
+        let summary = ok(&phaserl(&["inspect", ps]));
+        let by_inspect = counted(&summary, "parameters ", ", weights");
+        assert_eq!(by_init, by_inspect, "{extra:?}: {wrote} / {summary}");
+        // 11-30-30-3 with four control points: (11*30 + 30 + 30*30 + 30 + 30*3 + 3) * 4, the
+        // GRU's three gates in place of the first layer when recurrent.
+        let expected = if extra.contains(&"--recurrent") {
+            (3 * (30 * (30 + 11) + 30) + 30 * 30 + 30 + 30 * 3 + 3) * 4
+        } else {
+            (11 * 30 + 30 + 30 * 30 + 30 + 30 * 3 + 3) * 4
+        };
+        assert_eq!(by_init, expected, "{extra:?}");
+    }
+}
