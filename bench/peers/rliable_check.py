@@ -3,7 +3,8 @@
 
 Input: a scores file, `{"source": ..., "tasks": [...], "scores": {variant: [[runs of task 0],
 [runs of task 1], ...]}}`, or a sweep's run folders (`--runs DIR`: every `DIR/TASK/VARIANT/
-seedN/eval.json`, its `mean_return`), from which it can also write such a file (`--write-scores`).
+seedN/eval.json`, its `mean_return`; `--variants np,ip,...` keeps those variant folders only),
+from which it can also write such a file (`--write-scores`).
 
 Output (stdout, JSON): per task and variant the IQM and the mean with 95% percentile
 stratified-bootstrap intervals; per task and over all tasks the probability of improvement of
@@ -28,13 +29,19 @@ from rliable import library as rly
 from rliable import metrics
 
 
-def from_runs(root):
+def from_runs(root, only=None):
     tasks, scores = [], {}
-    for path in sorted(glob.glob(os.path.join(root, "*", "*", "seed*", "eval.json"))):
+    paths = glob.glob(os.path.join(root, "*", "*", "seed*", "eval.json"))
+    # Seeds in number order (seed2 before seed10), as the Rust side reads them.
+    paths.sort(key=lambda p: (os.path.dirname(os.path.dirname(p)),
+                              int(os.path.basename(os.path.dirname(p))[4:])))
+    for path in paths:
         seed_dir = os.path.dirname(path)
         variant_dir = os.path.dirname(seed_dir)
         task = os.path.relpath(os.path.dirname(variant_dir), root)
         variant = os.path.basename(variant_dir)
+        if only is not None and variant not in only:
+            continue
         if task not in tasks:
             tasks.append(task)
         with open(path) as f:
@@ -97,13 +104,14 @@ def main():
     src.add_argument("--scores", help="a scores file")
     src.add_argument("--runs", help="a sweep's runs folder")
     ap.add_argument("--write-scores", help="with --runs: also write the scores file here")
+    ap.add_argument("--variants", help="with --runs: only these variant folders (comma-separated)")
     ap.add_argument("--reps", type=int, default=50000)
     a = ap.parse_args()
     if a.scores:
         with open(a.scores) as f:
             data = json.load(f)
     else:
-        data = from_runs(a.runs)
+        data = from_runs(a.runs, a.variants.split(",") if a.variants else None)
         if a.write_scores:
             with open(a.write_scores, "w") as f:
                 json.dump(data, f, indent=1)
