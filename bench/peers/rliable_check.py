@@ -10,7 +10,9 @@ Output (stdout, JSON): per task and variant the IQM and the mean with 95% percen
 stratified-bootstrap intervals; per task and over all tasks the probability of improvement of
 `phase` over each other variant with its interval (independent resampling of the two). Every
 estimate is computed twice, with two random states, so that the test knows the Monte Carlo error
-of the bootstrap at this resample count.
+of the bootstrap at this resample count; `--more K` adds the per-task intervals at K more random
+states (`"more"`), for cells whose bootstrap distribution has jumps (a failed run of -1000
+entering the middle half of a resample), where two states understate that error.
 
 Run:
 
@@ -55,7 +57,7 @@ def from_runs(root, only=None):
     }
 
 
-def estimates(data, reps, seed):
+def estimates(data, reps, seed, improvement=True):
     tasks, scores = data["tasks"], data["scores"]
     rs = np.random.RandomState(seed)
     out = {"per_task": {}, "improvement": {}}
@@ -71,7 +73,7 @@ def estimates(data, reps, seed):
                                float(i[variant][1][0])]
             cell[variant] = point
         out["per_task"][task] = cell
-    if "phase" in scores:
+    if improvement and "phase" in scores:
         for other in (v for v in scores if v != "phase"):
             key = f"phase>{other}"
             res = {"per_task": {}}
@@ -106,6 +108,11 @@ def main():
     ap.add_argument("--write-scores", help="with --runs: also write the scores file here")
     ap.add_argument("--variants", help="with --runs: only these variant folders (comma-separated)")
     ap.add_argument("--reps", type=int, default=50000)
+    ap.add_argument("--more", type=int, default=0, metavar="K",
+                    help="also the per-task intervals with K more random states (3, 4, ...): "
+                    "the bootstrap's Monte Carlo spread where two states understate it")
+    ap.add_argument("--merge", metavar="EXPECTED",
+                    help="with --more: add them to this earlier output instead of starting over")
     a = ap.parse_args()
     if a.scores:
         with open(a.scores) as f:
@@ -116,13 +123,21 @@ def main():
             with open(a.write_scores, "w") as f:
                 json.dump(data, f, indent=1)
     import rliable
-    print(json.dumps({
-        "rliable": getattr(rliable, "__version__", "1.2.0"),
-        "reps": a.reps,
-        "source": data["source"],
-        "first": estimates(data, a.reps, 1),
-        "second": estimates(data, a.reps, 2),
-    }, indent=1))
+    if a.merge:
+        with open(a.merge) as f:
+            out = json.load(f)
+    else:
+        out = {
+            "rliable": getattr(rliable, "__version__", "1.2.0"),
+            "reps": a.reps,
+            "source": data["source"],
+            "first": estimates(data, a.reps, 1),
+            "second": estimates(data, a.reps, 2),
+        }
+    if a.more:
+        out["more"] = [estimates(data, a.reps, 3 + k, improvement=False)["per_task"]
+                       for k in range(a.more)]
+    print(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

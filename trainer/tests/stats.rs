@@ -1,8 +1,8 @@
 //! The tables' statistics against rliable's own on the same scores
-//! (`trainer/tests/data/rliable`, made by `bench/peers/rliable_check.py`): the same point
-//! estimates, and intervals that agree within the bootstrap's Monte Carlo error at the same
-//! resample count (measured by rliable itself, as the spread between its two runs with two
-//! random states).
+//! (`trainer/tests/data/rliable`, made by `bench/peers/rliable_check.py`): synthetic scores with
+//! ragged run counts, and Table 1's real feed-forward runs. The same point estimates, and
+//! intervals that agree within the bootstrap's Monte Carlo error at the same resample count
+//! (measured by rliable itself, as the spread over its runs with different random states).
 
 use phaserl_trainer::experiments::stats::{
     self, BOOTSTRAP_SEED, Estimate, RESAMPLES, iqm, probability_of_improvement, stratified,
@@ -32,9 +32,11 @@ fn runs(v: &Value) -> Vec<f64> {
         .collect()
 }
 
-/// Ours against rliable's two runs: the point exactly, each bound within the larger of four
-/// times rliable's own spread and 0.5% of the runs' range
-fn agree(what: &str, ours: Estimate, first: [f64; 3], second: [f64; 3], range: f64) {
+/// Ours against rliable's runs (`theirs[0]` the reference, the rest with other random states):
+/// the point exactly, each bound within the larger of four times rliable's own spread over its
+/// runs and 0.5% of the runs' range.
+fn agree(what: &str, ours: Estimate, theirs: &[[f64; 3]], range: f64) {
+    let first = theirs[0];
     assert!(
         (ours.point - first[0]).abs() <= 1e-9 * first[0].abs().max(1.0),
         "{what}: point {ours:?} vs {first:?}"
@@ -43,27 +45,36 @@ fn agree(what: &str, ours: Estimate, first: [f64; 3], second: [f64; 3], range: f
         .into_iter()
         .enumerate()
     {
-        let spread = (first[i + 1] - second[i + 1]).abs();
+        let bounds: Vec<f64> = theirs.iter().map(|t| t[i + 1]).collect();
+        let spread = bounds.iter().cloned().fold(f64::MIN, f64::max)
+            - bounds.iter().cloned().fold(f64::MAX, f64::min);
         let tol = (4.0 * spread).max(0.005 * range).max(1e-9);
         eprintln!(
-            "{what} {name}: ours {o:.4}, rliable {:.4} / {:.4}, off by {:.4} (tolerance {tol:.4})",
-            first[i + 1],
-            second[i + 1],
+            "{what} {name}: ours {o:.4}, rliable {bounds:.4?}, off by {:.4} (tolerance {tol:.4})",
             (o - first[i + 1]).abs()
         );
         assert!(
             (o - first[i + 1]).abs() <= tol,
-            "{what}: {name} {o} vs rliable {} and {} (tolerance {tol})",
-            first[i + 1],
-            second[i + 1]
+            "{what}: {name} {o} vs rliable {bounds:?} (tolerance {tol})"
         );
     }
 }
 
+/// The synthetic scores, shaped like the tables with tasks of 20, 20, 10 and 3 runs.
 #[test]
 fn iqm_mean_and_improvement_agree_with_rliable() {
-    let scores = data("scores.json");
-    let expected = data("expected.json");
+    agree_on("scores.json", "expected.json");
+}
+
+/// Table 1's real feed-forward runs (20 seeds per cell, every variant's `eval.json`).
+#[test]
+fn they_agree_on_table_1_s_runs() {
+    agree_on("table1_dqn_scores.json", "table1_dqn_expected.json");
+}
+
+fn agree_on(scores: &str, expected: &str) {
+    let scores = data(scores);
+    let expected = data(expected);
     assert_eq!(expected["reps"].as_u64(), Some(RESAMPLES as u64));
     let tasks: Vec<&str> = scores["tasks"]
         .as_array()
@@ -81,14 +92,14 @@ fn iqm_mean_and_improvement_agree_with_rliable() {
                 - r.iter().cloned().fold(f64::MAX, f64::min);
             for (name, f) in [("iqm", iqm as fn(&[f64]) -> f64), ("mean", stats::mean)] {
                 let ours = stratified(&[&r], f, RESAMPLES, BOOTSTRAP_SEED);
-                let at = |e: &Value| triple(&e["per_task"][*task][variant.as_str()][name]);
-                agree(
-                    &format!("{task} {variant} {name}"),
-                    ours,
-                    at(first),
-                    at(second),
-                    range,
-                );
+                let at = |e: &Value| triple(&e[*task][variant.as_str()][name]);
+                // Every random state rliable ran this cell with: the two full runs, then the
+                // per-task runs of `"more"` where the file has them.
+                let mut theirs = vec![at(&first["per_task"]), at(&second["per_task"])];
+                if let Some(more) = expected["more"].as_array() {
+                    theirs.extend(more.iter().map(at));
+                }
+                agree(&format!("{task} {variant} {name}"), ours, &theirs, range);
                 checked += 1;
             }
         }
@@ -108,8 +119,7 @@ fn iqm_mean_and_improvement_agree_with_rliable() {
         agree(
             &format!("{key} over all tasks"),
             ours,
-            at(first),
-            at(second),
+            &[at(first), at(second)],
             1.0,
         );
         for (m, task) in tasks.iter().enumerate() {
@@ -118,12 +128,14 @@ fn iqm_mean_and_improvement_agree_with_rliable() {
             agree(
                 &format!("{key} on {task}"),
                 ours,
-                at(first),
-                at(second),
+                &[at(first), at(second)],
                 1.0,
             );
             checked += 1;
         }
     }
-    assert_eq!(checked, tasks.len() * 3 * 2 + 2 * tasks.len());
+    assert_eq!(
+        checked,
+        tasks.len() * by_variant.len() * 2 + 2 * tasks.len()
+    );
 }
