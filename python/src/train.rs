@@ -221,15 +221,10 @@ fn actor_critic_config(learner: Learner, hyper: &Bound<'_, PyDict>) -> PyResult<
     )?;
     let mut critic_action: Option<String> = None;
     set(hyper, &mut used, "critic_action", &mut critic_action)?;
-    match critic_action.as_deref() {
-        None => {}
-        Some("first-layer") => n.critic_action = CriticAction::FirstLayer,
-        Some("input") => n.critic_action = CriticAction::Input,
-        Some(other) => {
-            return Err(PyValueError::new_err(format!(
-                "critic_action {other:?}: first-layer or input"
-            )));
-        }
+    if let Some(name) = critic_action {
+        n.critic_action = CriticAction::named(&name).ok_or_else(|| {
+            PyValueError::new_err(format!("critic_action {name:?}: first-layer or input"))
+        })?;
     }
     let mut sigma: Option<f32> = None;
     set(hyper, &mut used, "noise_sigma", &mut sigma)?;

@@ -151,21 +151,20 @@ fn median_rate<S>(
 /// round-robin to that many threads, each running its share sequentially: what faer alone does
 /// with the update's GEMMs spread over threads.
 fn replay_gemms(shapes: &[GemmShape], bufs: &mut [(Vec<f32>, Vec<f32>, Vec<f32>)], threads: usize) {
-    use faer::{Accum, MatMut, MatRef, Par};
+    use crate::nn::{Par, product, rows, rows_mut};
     use rayon::prelude::*;
     let one = |s: &GemmShape, (c, a, b): &mut (Vec<f32>, Vec<f32>, Vec<f32>)| {
-        let c = MatMut::from_row_major_slice_mut(c, s.m, s.n);
         let a = if s.a_transposed {
-            MatRef::from_row_major_slice(a, s.k, s.m).transpose()
+            rows(a, s.k, s.m).transpose()
         } else {
-            MatRef::from_row_major_slice(a, s.m, s.k)
+            rows(a, s.m, s.k)
         };
         let b = if s.b_transposed {
-            MatRef::from_row_major_slice(b, s.n, s.k).transpose()
+            rows(b, s.n, s.k).transpose()
         } else {
-            MatRef::from_row_major_slice(b, s.k, s.n)
+            rows(b, s.k, s.n)
         };
-        faer::linalg::matmul::matmul(c, Accum::Replace, a, b, 1.0, Par::Seq);
+        product(rows_mut(c, s.m, s.n), a, b, false, Par::Seq);
     };
     if threads <= 1 {
         for (s, b) in shapes.iter().zip(bufs) {

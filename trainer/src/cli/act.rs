@@ -53,19 +53,10 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
     // Buffers sized from the policy: any width it has fits.
     let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
     let mut ws = SliceWorkspace::new(&mut memory);
-    let numbers = |s: &str, what: &str| -> Result<Vec<f32>> {
-        s.split(',')
-            .map(|v| {
-                v.trim()
-                    .parse::<f32>()
-                    .map_err(|e| Error::Usage(format!("--{what}: {v:?}: {e}")))
-            })
-            .collect()
-    };
     let (obs, file_phases) = match (&a.obs, &a.obs_file) {
         (Some(text), _) => (
             text.split(';')
-                .map(|s| numbers(s, "obs"))
+                .map(|s| numbers(s, "--obs"))
                 .collect::<Result<Vec<_>>>()?,
             None,
         ),
@@ -92,7 +83,7 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
             .collect::<std::result::Result<Vec<_>, _>>()?,
         (None, Some(p), _) => p
             .split(';')
-            .map(|s| match numbers(s, "phase")?[..] {
+            .map(|s| match numbers(s, "--phase")?[..] {
                 [phase] => Ok(phase),
                 ref several => Err(Error::Usage(format!(
                     "--phase takes one phase per step (steps separated by ';'), not {} values in \
@@ -155,22 +146,30 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
     Ok(())
 }
 
+/// Comma-separated numbers; an error names `what` (a flag, or a file and line) and the value.
+fn numbers(s: &str, what: &str) -> Result<Vec<f32>> {
+    s.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f32>()
+                .map_err(|e| Error::Usage(format!("{what}: {v:?}: {e}")))
+        })
+        .collect()
+}
+
 /// Each step's observation and, where given, each step's phase.
 type Steps = (Vec<Vec<f32>>, Option<Vec<f32>>);
 
 /// The steps of an `--obs-file`: each line's observation and, where the header names a `phase`
 /// column, each line's phase.
 fn read_obs_file(path: &std::path::Path) -> Result<Steps> {
-    let text = if path.as_os_str() == "-" {
-        std::io::read_to_string(std::io::stdin())
-            .map_err(Error::io(std::path::Path::new("stdin")))?
+    let (text, name) = if path.as_os_str() == "-" {
+        let stdin = std::path::Path::new("stdin");
+        let text = std::io::read_to_string(std::io::stdin()).map_err(Error::io(stdin))?;
+        (text, "stdin".to_owned())
     } else {
-        std::fs::read_to_string(path).map_err(Error::io(path))?
-    };
-    let name = if path.as_os_str() == "-" {
-        "stdin".to_owned()
-    } else {
-        path.display().to_string()
+        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+        (text, path.display().to_string())
     };
     let mut lines = text
         .lines()
@@ -190,14 +189,7 @@ fn read_obs_file(path: &std::path::Path) -> Result<Steps> {
     let mut obs = Vec::new();
     let mut phases = phase_column.map(|_| Vec::new());
     for (number, line) in lines {
-        let mut values = line
-            .split(',')
-            .map(|v| {
-                v.trim().parse::<f32>().map_err(|e| {
-                    Error::Usage(format!("--obs-file {name} line {number}: {v:?}: {e}"))
-                })
-            })
-            .collect::<Result<Vec<f32>>>()?;
+        let mut values = numbers(line, &format!("--obs-file {name} line {number}"))?;
         if let (Some(at), Some(phases)) = (phase_column, &mut phases) {
             if at >= values.len() {
                 return Err(Error::Usage(format!(

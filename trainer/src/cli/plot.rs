@@ -1,6 +1,5 @@
 //! `phaserl plot`: the learning curves of one or more run folders in one PNG.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::*;
@@ -37,8 +36,7 @@ pub(super) fn plot(a: PlotArgs) -> Result<()> {
     let inputs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
     check_output("--out", &a.out, &inputs)?;
     // Every curve's label and its runs, in the order first named.
-    let mut order: Vec<String> = Vec::new();
-    let mut groups: BTreeMap<String, Vec<plot::StepCurve>> = BTreeMap::new();
+    let mut curves: Vec<(String, Vec<plot::StepCurve>)> = Vec::new();
     let mut total = 0;
     for run in &a.runs {
         let points: plot::StepCurve = if a.eval {
@@ -65,18 +63,11 @@ pub(super) fn plot(a: PlotArgs) -> Result<()> {
         }
         total = total.max(points.last().map_or(0, |p| p.0));
         let label = label_of(run, a.each);
-        if !groups.contains_key(&label) {
-            order.push(label.clone());
+        match curves.iter_mut().find(|(l, _)| *l == label) {
+            Some((_, seeds)) => seeds.push(points),
+            None => curves.push((label, vec![points])),
         }
-        groups.entry(label).or_default().push(points);
     }
-    let curves: Vec<(String, Vec<plot::StepCurve>)> = order
-        .into_iter()
-        .map(|label| {
-            let seeds = groups.remove(&label).unwrap_or_default();
-            (label, seeds)
-        })
-        .collect();
     let title = a.title.unwrap_or_else(|| "learning curves".into());
     if a.eval {
         plot::evaluation_curves(&a.out, &title, &curves)?;

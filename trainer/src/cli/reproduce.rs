@@ -102,16 +102,10 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     let start = std::time::Instant::now();
-    let mut done_before = 0;
+    let done_before = done_count(&dir, runs.iter().map(|r| r.folder.as_path()));
     if a.collect.is_none() {
-        // A run whose eval.json exists finished in an earlier invocation: the sweep resumes.
-        let (done, todo): (Vec<&tables::PlannedRun>, Vec<&tables::PlannedRun>) = runs
-            .iter()
-            .partition(|r| dir.join(&r.folder).join("eval.json").exists());
-        done_before = done.len();
-        let todo: Vec<tables::PlannedRun> = todo.into_iter().cloned().collect();
         let bar = runs_bar(runs.len(), done_before)?;
-        tables::execute_all(&dir, &todo, size.episodes, workers(&a), |_| bar.inc(1))?;
+        tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
     let finished = tables::collect(&dir, &runs)?;
@@ -174,6 +168,16 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     out!("{md}");
     eprintln!("wrote {}", path.display());
     Ok(())
+}
+
+/// How many of a sweep's run folders have finished already (a resumed sweep skips them).
+fn done_count<'a>(
+    dir: &std::path::Path,
+    folders: impl Iterator<Item = &'a std::path::Path>,
+) -> usize {
+    folders
+        .filter(|f| crate::experiments::finished(dir, f))
+        .count()
 }
 
 /// Worker threads of a sweep: `--threads`, else every core.
@@ -308,10 +312,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     let start = std::time::Instant::now();
-    let done_before = runs
-        .iter()
-        .filter(|p| dir.join(&p.folder).join("eval.json").exists())
-        .count();
+    let done_before = done_count(&dir, runs.iter().map(|p| p.folder.as_path()));
     if a.collect.is_none() {
         let bar = runs_bar(runs.len(), done_before)?;
         sweep.execute_all(&dir, &runs, workers(&a), |_| bar.inc(1))?;

@@ -12,8 +12,15 @@ pub mod stats;
 pub mod table3;
 pub mod tables;
 
+use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Whether the sweep run in `dir/folder` has finished: its `eval.json`, written last and
+/// atomically, exists. A sweep skips such runs, so the same command resumes it.
+pub fn finished(dir: &Path, folder: &Path) -> bool {
+    dir.join(folder).join("eval.json").exists()
+}
 
 /// Runs `work` on every item on `workers` threads, handing the items out in order. The first
 /// error stops the handing out (runs in progress finish) and is returned.

@@ -154,21 +154,12 @@ impl DenseShape {
         let rows_n = x.len() / inputs;
         let (left, right) = rows_mut(&mut *y, rows_n, out).split_at_col_mut(mid);
         let (w_left, w_right) = w[..out * inputs].split_at(mid * inputs);
-        let (x, right_width) = (rows(x, rows_n, inputs), out - mid);
+        let x = rows(x, rows_n, inputs);
+        let w_left = rows(w_left, mid, inputs).transpose();
+        let w_right = rows(w_right, out - mid, inputs).transpose();
         pair::join(
-            || {
-                product(
-                    left,
-                    x,
-                    rows(w_left, mid, inputs).transpose(),
-                    false,
-                    Par::Seq,
-                )
-            },
-            || {
-                let w_right = rows(w_right, right_width, inputs).transpose();
-                product(right, x, w_right, false, Par::Seq);
-            },
+            || product(left, x, w_left, false, Par::Seq),
+            || product(right, x, w_right, false, Par::Seq),
         );
         self.rows_side_by_side(par, rows_n, y, |y, _| {
             vectorized(BiasActivation {

@@ -39,6 +39,9 @@ pub use adam::{Adam, AdamPart, SoftTarget};
 pub use dense::{DenseShape, ForwardPass, Gradients};
 pub use faer::Par;
 pub use gemm::par_from_threads;
+/// The benchmark replays traced GEMMs through the layers' own product.
+#[cfg(feature = "cli")]
+pub(crate) use gemm::{product, rows, rows_mut};
 pub use gru::{GruCache, GruShape, SequenceGradients};
 pub use mix::{GroupSet, PhaseGroup, PhaseMix};
 pub use mlp::{Mlp, MlpCache, ObsNorm};

@@ -50,6 +50,13 @@ impl CriticAction {
             CriticAction::Input => "input",
         }
     }
+
+    /// The choice [`Self::name`] names.
+    pub fn named(name: &str) -> Option<Self> {
+        [CriticAction::FirstLayer, CriticAction::Input]
+            .into_iter()
+            .find(|c| c.name() == name)
+    }
 }
 
 /// DDPG's (or TD3's) hyperparameters.
@@ -288,7 +295,10 @@ impl Ddpg {
     /// the actor step does not read them. DDPG's one critic overlaps its body's and head's
     /// work on two threads; twin critics' backward passes run side by side.
     fn critic_steps(&mut self, d_q: &[Vec<f32>], actor_due: bool, par: Par) {
-        let (threads, parallel, tau) = (threads_of(par), threads_of(par) > 1, self.config.tau);
+        let threads = threads_of(par);
+        let parallel = threads > 1;
+        // The targets follow in this step's Adam steps only when the actor is due.
+        let tau = actor_due.then_some(self.config.tau);
         let w = &mut self.work;
         w.critic_grads
             .resize_with(self.net.critics.len(), Default::default);
@@ -308,11 +318,7 @@ impl Ddpg {
             &mut w.critic_grads[..],
         ) {
             ([critic], [target], [opts], [cache], [d_q], [grads]) if parallel => {
-                let targets = if actor_due {
-                    following_critic(target, tau)
-                } else {
-                    [None, None]
-                };
+                let targets = following_critic(target, tau);
                 critic_step_overlapped(critic, targets, opts, cache, d_q, grads, par);
             }
             (critics, critic_targets, opts, caches, d_q, grads) => {
@@ -338,11 +344,7 @@ impl Ddpg {
                 for (((critic, target), [body_opt, head_opt]), [g_body, g_head]) in
                     critics.iter_mut().zip(critic_targets).zip(opts).zip(grads)
                 {
-                    let [t_body, t_head] = if actor_due {
-                        following_critic(target, tau)
-                    } else {
-                        [None, None]
-                    };
+                    let [t_body, t_head] = following_critic(target, tau);
                     if let Some(online) = &mut critic.body {
                         body_opt.step_tracked(online.params_mut(), g_body, t_body, threads);
                     }

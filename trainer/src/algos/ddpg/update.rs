@@ -217,8 +217,15 @@ pub(super) fn following(target: &mut Mlp<f32>, tau: f32) -> SoftTarget<'_, f32> 
     }
 }
 
-/// The soft targets of a target critic's body (if it has one) and head.
-pub(super) fn following_critic(target: &mut Critic, tau: f32) -> [Option<SoftTarget<'_, f32>>; 2] {
+/// The soft targets of a target critic's body (if it has one) and head, when they are due to
+/// follow (`tau` given); none otherwise.
+pub(super) fn following_critic(
+    target: &mut Critic,
+    tau: Option<f32>,
+) -> [Option<SoftTarget<'_, f32>>; 2] {
+    let Some(tau) = tau else {
+        return [None, None];
+    };
     let Critic { body, head, .. } = target;
     [
         body.as_mut().map(|b| following(b, tau)),

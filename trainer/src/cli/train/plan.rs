@@ -192,6 +192,7 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
     };
     Ok(TrainPlan::Locomotion {
         spec,
-        estimator_from: ac.estimator_from.clone().filter(|_| ac.estimator.is_none()),
+        // clap refuses --estimator with --estimator-from.
+        estimator_from: ac.estimator_from.clone(),
     })
 }

@@ -96,13 +96,7 @@ fn locomotion_config(
         .float("gamma", nets.gamma)
         .integer("batch", config.batch as u64)
         .integer("learning-starts", config.learning_starts)
-        .string(
-            "critic-action",
-            match nets.critic_action {
-                crate::algos::ddpg::CriticAction::FirstLayer => "first-layer",
-                crate::algos::ddpg::CriticAction::Input => "input",
-            },
-        );
+        .string("critic-action", nets.critic_action.name());
     match &spec.eval {
         Some(e) => c
             .integer("eval-every", e.every)

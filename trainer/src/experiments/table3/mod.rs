@@ -442,7 +442,7 @@ impl Sweep {
     ) -> Result<()> {
         let todo: Vec<&Planned> = runs
             .iter()
-            .filter(|p| !dir.join(&p.folder).join("eval.json").exists())
+            .filter(|p| !super::finished(dir, &p.folder))
             .collect();
         for stage in self.stages(todo) {
             super::in_parallel(&stage, workers, |p| {

@@ -271,7 +271,8 @@ pub fn execute(dir: &Path, planned: &PlannedRun, episodes: usize) -> Result<()> 
     policy_file::write_atomic(&folder.join("eval.json"), json.as_bytes())
 }
 
-/// Runs every planned run on `threads` worker threads; `on_done` sees each finished run.
+/// Runs every planned run that has not [`finished`](super::finished) on `threads` worker
+/// threads; `on_done` sees each run as it finishes.
 pub fn execute_all(
     dir: &Path,
     runs: &[PlannedRun],
@@ -279,7 +280,11 @@ pub fn execute_all(
     threads: usize,
     on_done: impl Fn(&PlannedRun) + Sync,
 ) -> Result<()> {
-    super::in_parallel(runs, threads, |r| {
+    let todo: Vec<&PlannedRun> = runs
+        .iter()
+        .filter(|r| !super::finished(dir, &r.folder))
+        .collect();
+    super::in_parallel(&todo, threads, |r| {
         execute(dir, r, episodes)?;
         on_done(r);
         Ok(())
