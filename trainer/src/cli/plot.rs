@@ -8,8 +8,8 @@ use crate::experiments::{logs, plot};
 #[derive(clap::Args, Debug)]
 pub(super) struct PlotArgs {
     /// Run folders (each holds the log.csv that `train` writes). Folders named `seedN` under
-    /// one parent, as `reproduce` lays them out, are one curve: the seed mean, the band between
-    /// the lowest and the highest seed, labelled by the parent.
+    /// one parent, as `reproduce` lays them out, are one curve: the IQM across seeds and its 95%
+    /// bootstrap band, labelled by the parent.
     #[arg(required = true, value_name = "RUN")]
     runs: Vec<PathBuf>,
     /// The PNG to write.

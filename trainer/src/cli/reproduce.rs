@@ -161,7 +161,7 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         )?;
         curves_md.push_str(&format!("![{png}]({png})\n"));
     }
-    header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells); the band spans the seeds.", plot::WINDOW));
+    header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells): the interquartile mean across seeds and its 95% bootstrap band over seeds.", plot::WINDOW));
     let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
     let path = results.join(format!("{}.md", table.name()));
     policy_file::write_atomic(&path, md.as_bytes())?;
@@ -327,7 +327,7 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     md.push_str("
 ## Learning curves
 
-`*_eval.png`: the evaluation return during training (greedy, through the runtime), and `*_train.png`: the training return (exploration noise on), over environment steps; the seed mean and the band between the lowest and highest seed.
+`*_eval.png`: the evaluation return during training (greedy, through the runtime), and `*_train.png`: the training return (exploration noise on), over environment steps; the IQM across seeds and its 95% bootstrap band (at 3 seeds: the seed mean and the band from the lowest to the highest seed).
 
 ");
     for p in &pngs {

@@ -1,5 +1,8 @@
-//! Learning-curve plots (the paper's Figure 3): mean return over the previous 500 training
-//! episodes, one curve per variant, the band spanning the seeds.
+//! Learning-curve plots (the paper's Figure 3) and performance profiles. A curve is, at each
+//! point, the interquartile mean across seeds with its 95% percentile-bootstrap band over seeds
+//! (Agarwal et al. 2021): one seed that never reaches a goal neither drags the line down nor,
+//! alone, stretches the band to -1000. Every bootstrap is seeded, so a figure made twice is
+//! the same pixels.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -44,40 +47,31 @@ pub fn trailing_mean(values: &[f64]) -> Vec<f64> {
     out
 }
 
-/// A curve's seed-mean and its lowest-to-highest band, per episode.
-type Curve = (Vec<f64>, Vec<(f64, f64)>);
+/// Bootstrap resamples behind each point's band.
+pub const CURVE_RESAMPLES: usize = 2_000;
 
-/// One curve: the seed-mean of the trailing means, and the band between the lowest and the
-/// highest seed, over the episodes every seed reached.
-pub fn curve(seeds: &[Vec<f64>]) -> Curve {
-    let smoothed: Vec<Vec<f64>> = seeds.iter().map(|s| trailing_mean(s)).collect();
-    let len = smoothed.iter().map(Vec::len).min().unwrap_or(0);
-    let mean = (0..len)
-        .map(|i| smoothed.iter().map(|s| s[i]).sum::<f64>() / smoothed.len() as f64)
-        .collect();
-    let band = (0..len)
-        .map(|i| {
-            smoothed
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
-                    (lo.min(s[i]), hi.max(s[i]))
-                })
-        })
-        .collect();
-    (mean, band)
-}
+/// Points drawn per learning curve at most (the figure is 900 pixels wide).
+const CURVE_POINTS: usize = 300;
 
 /// Draws `curves` (a label and the per-seed episode returns) into a PNG at `path`, atomically.
 pub fn learning_curves(path: &Path, title: &str, curves: &[(String, Vec<Vec<f64>>)]) -> Result<()> {
     let data: Vec<(&str, Series)> = curves
         .iter()
-        .map(|(l, s)| {
-            let (mean, band) = curve(s);
-            let x = (0..mean.len()).map(|i| i as f64).collect();
-            (l.as_str(), Series { x, mean, band })
+        .map(|(l, seeds)| {
+            let smoothed: Vec<Vec<f64>> = seeds.iter().map(|s| trailing_mean(s)).collect();
+            // Over the episodes every seed reached, at most CURVE_POINTS of them, the last
+            // always among them.
+            let len = smoothed.iter().map(Vec::len).min().unwrap_or(0);
+            let every = len.div_ceil(CURVE_POINTS).max(1);
+            let mut series = Series::default();
+            for i in (0..len).filter(|i| i % every == 0 || i + 1 == len) {
+                let values: Vec<f64> = smoothed.iter().map(|s| s[i]).collect();
+                series.push(i as f64, &values);
+            }
+            (l.as_str(), series)
         })
         .collect();
-    let y = format!("mean return, previous {WINDOW} episodes");
+    let y = format!("IQM across seeds of the mean return, previous {WINDOW} episodes");
     draw(path, title, ("training episode", &y), &data)
 }
 
@@ -90,7 +84,7 @@ pub const STEP_BINS: usize = 50;
 /// Draws `curves` (a label and, per seed, every training episode's `(env_step at its end,
 /// return)`) over `total` environment steps: each seed's mean return of the episodes that ended
 /// in each of [`STEP_BINS`] equal step ranges (a range without one repeats the previous value),
-/// then the seed-mean and the lowest-to-highest band. Variants with different episode lengths
+/// then the IQM across seeds and its bootstrap band. Variants with different episode lengths
 /// compare at equal experience this way.
 pub fn step_curves(
     path: &Path,
@@ -137,7 +131,7 @@ pub fn step_curves(
         })
         .collect();
     let y = format!(
-        "mean return of the episodes ending in each {} steps",
+        "IQM across seeds of the mean return of the episodes ending in each {} steps",
         width.round()
     );
     draw(path, title, ("environment step", &y), &data)
@@ -145,7 +139,9 @@ pub fn step_curves(
 
 /// Draws evaluation curves into a PNG at `path`: per label and per seed, `(env_step, mean
 /// return)` of each evaluation during training; at every step that all of a label's seeds
-/// reached, the seed mean and the band between the lowest and the highest seed.
+/// reached, the IQM across seeds and its bootstrap band (at 3 seeds the IQM is their mean and
+/// the band runs from the lowest seed to the highest: each of them alone makes up 1 in 27
+/// resamples, more than the 2.5% cut off; a test checks it on the seeded draws).
 pub fn evaluation_curves(
     path: &Path,
     title: &str,
@@ -219,7 +215,7 @@ pub fn performance_profiles(
                 .collect();
             let series = Series {
                 x: thresholds.clone(),
-                mean: stats::profile(r, &thresholds),
+                line: stats::profile(r, &thresholds),
                 band,
             };
             (label.as_str(), series)
@@ -228,28 +224,27 @@ pub fn performance_profiles(
     draw_from(path, title, (score, "fraction of runs above"), lo, &data)
 }
 
-/// One drawn curve: x positions, the seed-mean and its band.
+/// One drawn curve: x positions, the line and its band.
 #[derive(Debug, Default)]
 struct Series {
     x: Vec<f64>,
-    mean: Vec<f64>,
+    line: Vec<f64>,
     band: Vec<(f64, f64)>,
 }
 
 impl Series {
-    /// A point at `x`: the seeds' `values`, their mean and the band from the lowest to the
-    /// highest.
+    /// A point at `x`: the IQM of the seeds' `values` and its 95% bootstrap band over seeds.
     fn push(&mut self, x: f64, values: &[f64]) {
-        self.x.push(x);
-        self.mean
-            .push(values.iter().sum::<f64>() / values.len() as f64);
-        self.band.push(
-            values
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                    (lo.min(v), hi.max(v))
-                }),
+        use crate::experiments::stats;
+        let e = stats::stratified(
+            &[values],
+            stats::iqm,
+            CURVE_RESAMPLES,
+            stats::BOOTSTRAP_SEED,
         );
+        self.x.push(x);
+        self.line.push(e.point);
+        self.band.push((e.low, e.high));
     }
 }
 
@@ -326,7 +321,7 @@ fn draw_from(
             )))?;
             chart
                 .draw_series(LineSeries::new(
-                    series.x.iter().copied().zip(series.mean.iter().copied()),
+                    series.x.iter().copied().zip(series.line.iter().copied()),
                     color.stroke_width(2),
                 ))?
                 .label(*label)
@@ -348,4 +343,31 @@ fn draw_from(
         what: e.to_string(),
     })?;
     std::fs::rename(&tmp, path).map_err(Error::io(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_is_the_iqm_across_seeds_within_its_bootstrap_band() {
+        let mut s = Series::default();
+        let seeds = [-1000.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0];
+        s.push(5.0, &seeds);
+        // Two cut from each end of eight: the mean of 12, 14, 16, 18.
+        assert_eq!((s.x[0], s.line[0]), (5.0, 15.0));
+        let (low, high) = s.band[0];
+        assert!(low < 15.0 && 15.0 < high, "{low} {high}");
+        // A resample's middle half can hold the -1000 run, but not in 95% of them.
+        assert!(low > -1000.0 && low < 12.0 && high <= 22.0, "{low} {high}");
+    }
+
+    #[test]
+    fn at_three_seeds_the_line_is_their_mean_and_the_band_their_range() {
+        let mut s = Series::default();
+        s.push(0.0, &[300.0, -50.0, 1200.0]);
+        s.push(1.0, &[7.0, 7.0, 7.0]);
+        assert_eq!(s.line, [(300.0 - 50.0 + 1200.0) / 3.0, 7.0]);
+        assert_eq!(s.band, [(-50.0, 1200.0), (7.0, 7.0)]);
+    }
 }

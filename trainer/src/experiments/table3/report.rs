@@ -371,7 +371,7 @@ pub fn statistics_markdown(
 }
 
 /// The curves: per body, one PNG per budget of the evaluation return during training over
-/// environment steps (seed mean and the band between the lowest and highest seed), and one
+/// environment steps (the IQM across seeds and its bootstrap band), and one
 /// per budget of the training return (exploration noise on).
 pub fn curves(
     sweep: &Sweep,
