@@ -9,6 +9,7 @@ use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
+use crate::experiments::stats;
 use crate::{Error, Result};
 
 /// Episodes averaged into each point of a curve.
@@ -47,8 +48,9 @@ pub fn trailing_mean(values: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Bootstrap resamples behind each point's band.
-pub const CURVE_RESAMPLES: usize = 2_000;
+/// Bootstrap resamples behind every band a figure draws, a curve's or a profile's (rliable's
+/// default for its profiles' bands).
+pub const BAND_RESAMPLES: usize = 2_000;
 
 /// Points drawn per learning curve at most (the figure is 900 pixels wide).
 const CURVE_POINTS: usize = 300;
@@ -172,8 +174,6 @@ pub fn evaluation_curves(
 
 /// Thresholds a performance profile is drawn at.
 pub const PROFILE_POINTS: usize = 101;
-/// Bootstrap resamples of a profile's band (rliable's default for profiles).
-pub const PROFILE_RESAMPLES: usize = 2_000;
 
 /// Draws performance profiles into a PNG at `path`: per label, the share of its runs whose
 /// score is above each threshold (rliable's score distribution), over thresholds from the
@@ -184,7 +184,6 @@ pub fn performance_profiles(
     score: &str,
     runs: &[(String, Vec<f64>)],
 ) -> Result<()> {
-    use crate::experiments::stats;
     let all = runs.iter().flat_map(|(_, r)| r.iter().copied());
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
@@ -207,7 +206,7 @@ pub fn performance_profiles(
                     let e = stats::stratified(
                         &[r],
                         |v| stats::fraction_failed(v, |x| x > t),
-                        PROFILE_RESAMPLES,
+                        BAND_RESAMPLES,
                         stats::BOOTSTRAP_SEED,
                     );
                     (e.low, e.high)
@@ -235,13 +234,7 @@ struct Series {
 impl Series {
     /// A point at `x`: the IQM of the seeds' `values` and its 95% bootstrap band over seeds.
     fn push(&mut self, x: f64, values: &[f64]) {
-        use crate::experiments::stats;
-        let e = stats::stratified(
-            &[values],
-            stats::iqm,
-            CURVE_RESAMPLES,
-            stats::BOOTSTRAP_SEED,
-        );
+        let e = stats::stratified(&[values], stats::iqm, BAND_RESAMPLES, stats::BOOTSTRAP_SEED);
         self.x.push(x);
         self.line.push(e.point);
         self.band.push((e.low, e.high));
