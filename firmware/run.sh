@@ -5,7 +5,7 @@
 # The image embeds every policy and log of tests/data (PHASERL_FIRMWARE_DATA=DIR for another
 # folder) and exits 0 only when every log replays bit for bit. Exits non-zero if either core
 # fails. Needs Debian's rustc-web, rust-web-src, binutils-arm-none-eabi and qemu-system-arm,
-# and the nightly cargo (for -Z build-std): see the README's firmware section.
+# and the nightly cargo (for -Z build-std): see docs/firmware.md.
 #
 #   firmware/run.sh [m4f] [m3]     (both when none is named)
 set -eu

@@ -12,7 +12,9 @@
 use core::ffi::{c_char, c_int};
 use core::mem::{align_of, size_of};
 
-use phaserl_export::{Head, Log};
+use phaserl_export::Head;
+
+use phaserl_export::log::Log;
 use phaserl_runtime::{Action, Error, Observation, PhaseEstimator, Policy, SliceWorkspace, replay};
 
 /// Status codes; the values are the header's.
@@ -119,10 +121,9 @@ unsafe fn bytes<'a>(ptr: *const u8, len: usize) -> Option<&'a [u8]> {
 
 /// Bytes `policy` needs: handle, alignment slack and the f32 buffers.
 fn memory_for(policy: &Policy<'_>) -> usize {
-    let net = policy.network();
     align_of::<Handle>()
         + size_of::<Handle>()
-        + size_of::<f32>() * (2 * net.required_capacity() + net.state_len())
+        + size_of::<f32>() * (2 * policy.required_capacity() + policy.state_len())
 }
 
 /// See `phaserl.h`.
@@ -187,8 +188,7 @@ pub unsafe extern "C" fn phaserl_load(
         Ok(e) => e,
         Err(e) => return status_of(e),
     };
-    let net = policy.network();
-    let (width, state_len) = (net.required_capacity(), net.state_len());
+    let (width, state_len) = (policy.required_capacity(), policy.state_len());
     // SAFETY: `offset + size_of::<Handle>() + 4 * floats` fits in `memory_len` (checked above
     // through `memory_for`); the handle address is aligned, and so are the floats after it
     // (the handle's size is a multiple of its alignment, which is at least f32's).
@@ -222,7 +222,7 @@ unsafe fn handle<'h>(p: *const phaserl_policy) -> Option<&'h Handle> {
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn phaserl_observation_dim(p: *const phaserl_policy) -> usize {
     // SAFETY: forwarded.
-    unsafe { handle(p) }.map_or(0, |h| h.policy.network().observation_dim())
+    unsafe { handle(p) }.map_or(0, |h| h.policy.observation_dim())
 }
 
 /// See `phaserl.h`.
@@ -232,7 +232,7 @@ pub unsafe extern "C" fn phaserl_observation_dim(p: *const phaserl_policy) -> us
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn phaserl_output_dim(p: *const phaserl_policy) -> usize {
     // SAFETY: forwarded.
-    unsafe { handle(p) }.map_or(0, |h| h.policy.network().output_dim())
+    unsafe { handle(p) }.map_or(0, |h| h.policy.output_dim())
 }
 
 /// See `phaserl.h`.
@@ -285,7 +285,7 @@ pub unsafe extern "C" fn phaserl_act(
     }
     // Every check that does not need the step comes first: a refused call leaves a recurrent
     // policy's state where it was.
-    let n_out = h.policy.network().output_dim();
+    let n_out = h.policy.output_dim();
     if !outputs.is_null() && outputs_len < n_out {
         return PHASERL_BUFFER_TOO_SMALL;
     }
@@ -303,7 +303,7 @@ pub unsafe extern "C" fn phaserl_act(
     let (mut ws, state) = unsafe { buffers(h) };
     let d = match h
         .policy
-        .step_with(&mut ws, state, Observation::Values(obs), phase)
+        .decide(&mut ws, state, Observation::Values(obs), phase)
     {
         Ok(d) => d,
         Err(e) => return status_of(e),

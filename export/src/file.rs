@@ -1,8 +1,9 @@
 //! Reading and writing whole policy files. The byte layout is documented in `FORMAT.md`.
 
 use crate::layout::Array;
+use crate::layout::{GateLayout, Layout};
 use crate::{
-    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, GateLayout, Header, Layout, MAGIC, MAX_HEADER_LEN,
+    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, MAGIC, MAX_HEADER_LEN,
     OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result, WeightEncoding, Weights,
 };
 
@@ -453,12 +454,14 @@ pub fn encode_with(
 
 /// [`encode`] into a new vector.
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 pub fn encode_to_vec(header: &Header<'_>, payload: &[f32]) -> Result<std::vec::Vec<u8>> {
     encode_to_vec_with(header, payload, WeightEncoding::F32)
 }
 
 /// [`encode_with`] into a new vector.
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 pub fn encode_to_vec_with(
     header: &Header<'_>,
     payload: &[f32],

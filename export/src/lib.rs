@@ -1,26 +1,24 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
+#![cfg_attr(docsrs, feature(doc_cfg))]
 
 mod error;
 mod file;
 mod header;
-mod layout;
+pub mod layout;
 pub mod log;
 mod view;
 
 pub use error::{Error, Result};
 pub use file::{PolicyFile, encode, encode_with, encoded_len, encoded_len_with};
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 pub use file::{encode_to_vec, encode_to_vec_with};
 pub use header::{
     Activation, DenseSpec, EstimatorSpec, GruSpec, Head, Header, Interpolation, LayerSpec,
     MAX_TABLE_SAMPLES, Provenance, Variant, WeightEncoding,
 };
-pub use layout::{GateLayout, LayerLayout, Layout, StoredWeights};
-#[cfg(feature = "std")]
-pub use log::LogWriter;
-pub use log::{ActionKind, Log, LogHeader, LogStep, LoggedAction};
 pub use view::{F32s, Weights, f16_to_f32};
 
 /// The four bytes every policy file starts with.

@@ -203,12 +203,14 @@ impl<'a> Iterator for Steps<'a> {
 
 /// Builds a log in memory.
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 #[derive(Debug, Clone)]
 pub struct LogWriter {
     bytes: std::vec::Vec<u8>,
 }
 
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 impl LogWriter {
     /// A log with `header` and no steps yet.
     pub fn new(header: &LogHeader<'_>) -> Result<Self> {
@@ -238,6 +240,7 @@ impl LogWriter {
 
 /// The little-endian bytes of `values`, as [`LogStep`] stores them.
 #[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 pub fn f32_bytes(values: &[f32]) -> std::vec::Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }

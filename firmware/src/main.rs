@@ -18,7 +18,7 @@ use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::{ExceptionFrame, entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use panic_semihosting as _;
-use phaserl_runtime::export::Log;
+use phaserl_runtime::format::Log;
 use phaserl_runtime::{Observation, Policy, Workspace, replay};
 
 /// One embedded policy and, if there is one, its episode log.
@@ -145,7 +145,7 @@ fn measure_case(
     let (obs, phase) = match &first {
         Some(s) => (Observation::Bytes(s.observation()), s.phase()),
         None => (
-            Observation::Values(&spread[..policy.network().observation_dim()]),
+            Observation::Values(&spread[..policy.observation_dim()]),
             1.0,
         ),
     };
@@ -156,7 +156,7 @@ fn measure_case(
             Some(mut e) => e.observe(obs)?,
             None => phase,
         };
-        let d = policy.step_with(ws, state, obs, phase)?;
+        let d = policy.decide(ws, state, obs, phase)?;
         Ok::<_, phaserl_runtime::Error>(d.outputs.first().map_or(0, |v| v.to_bits()))
     };
     let ((result, used), t) = ticks(|| measure_stack(|| act(ws, state)));

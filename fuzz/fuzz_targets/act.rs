@@ -18,7 +18,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut state = RecurrentState::<256>::new();
-    let width = p.network().observation_dim();
+    let width = p.observation_dim();
     let values: Vec<f32> = inputs
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))

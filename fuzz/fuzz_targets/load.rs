@@ -3,13 +3,12 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use phaserl_export::Log;
+use phaserl_export::log::Log;
 use phaserl_runtime::Policy;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(p) = Policy::from_bytes(data) {
-        let net = p.network();
-        let _ = (net.observation_dim(), net.output_dim(), net.state_len());
+        let _ = (p.observation_dim(), p.output_dim(), p.state_len());
     }
     if let Ok(log) = Log::parse(data) {
         for step in log.steps().take(1000) {

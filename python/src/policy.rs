@@ -108,11 +108,11 @@ impl Policy {
     }
 
     fn workspace_memory(&self) -> Vec<f32> {
-        vec![0.0; 2 * self.runtime().network().required_capacity()]
+        vec![0.0; 2 * self.runtime().required_capacity()]
     }
 
     fn variant(&self) -> Variant {
-        self.runtime().network().file().header().variant
+        self.runtime().file().header().variant
     }
 
     /// The phase to act at: the caller's, or the estimator's for a policy that carries one.
@@ -174,13 +174,13 @@ impl Policy {
     /// Observation entries the policy reads.
     #[getter]
     fn observation_dim(&self) -> usize {
-        self.runtime().network().observation_dim()
+        self.runtime().observation_dim()
     }
 
     /// Outputs per decision (Q-values, or actor outputs in [-1, 1]).
     #[getter]
     fn output_dim(&self) -> usize {
-        self.runtime().network().output_dim()
+        self.runtime().output_dim()
     }
 
     /// Whether the policy keeps a hidden state between steps (use `step`).
@@ -209,7 +209,7 @@ impl Policy {
     }
 
     fn __repr__(&self) -> String {
-        let h = self.runtime().network().file().header();
+        let h = self.runtime().file().header();
         format!(
             "<phaserl.Policy {} {} obs={} outputs={}>",
             h.variant.name(),
@@ -307,7 +307,7 @@ impl Policy {
         let continuous = policy.head() == Head::Actor;
         // The work, without the GIL: every row through the runtime in one workspace.
         let run = || -> Result<Batch, phaserl_runtime::Error> {
-            let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+            let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
             let mut ws = SliceWorkspace::new(&mut memory);
             let mut outputs = Vec::with_capacity(n * outputs_per);
             let (mut indices, mut actions) = (Vec::new(), Vec::new());
@@ -342,7 +342,7 @@ impl Policy {
 
     /// A zero hidden state: where a recurrent policy starts every episode.
     fn initial_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::zeros(py, self.runtime().network().state_len(), false)
+        PyArray1::zeros(py, self.runtime().state_len(), false)
     }
 
     /// One step of a recurrent policy (feed-forward ones work too): `(outputs, action,
@@ -359,7 +359,7 @@ impl Policy {
         let obs = values(obs, "obs")?;
         let obs = obs.to_slice();
         let phase = self.phase_for(&obs, phase)?;
-        let len = self.runtime().network().state_len();
+        let len = self.runtime().state_len();
         let mut state = match state {
             None => vec![0.0f32; len],
             Some(s) => values(s, "state")?.to_slice().into_owned(),
@@ -374,7 +374,7 @@ impl Policy {
         let mut ws = SliceWorkspace::new(&mut memory);
         let d = self
             .runtime()
-            .step_with(&mut ws, &mut state, Observation::Values(&obs), phase)
+            .decide(&mut ws, &mut state, Observation::Values(&obs), phase)
             .map_err(errors::runtime)?;
         let (outputs, action) = decision_to_py(py, d.outputs, &d.action)?;
         Ok((outputs, action, state.into_pyarray(py)))
@@ -410,7 +410,7 @@ impl Policy {
 #[pyfunction]
 pub fn replay<'py>(py: Python<'py>, log: PathBuf, policy: &Policy) -> PyResult<Bound<'py, PyDict>> {
     let bytes = phaserl_trainer::policy_file::read_log(&log).map_err(errors::trainer)?;
-    let parsed = phaserl_export::Log::parse(&bytes).map_err(|source| {
+    let parsed = phaserl_export::log::Log::parse(&bytes).map_err(|source| {
         errors::trainer(phaserl_trainer::Error::File {
             path: log.display().to_string(),
             source,
@@ -418,7 +418,7 @@ pub fn replay<'py>(py: Python<'py>, log: PathBuf, policy: &Policy) -> PyResult<B
     })?;
     let p = policy.runtime();
     let mut memory = policy.workspace_memory();
-    let mut state = vec![0.0f32; p.network().state_len()];
+    let mut state = vec![0.0f32; p.state_len()];
     let r = phaserl_runtime::replay(
         p,
         &parsed,

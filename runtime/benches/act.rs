@@ -11,9 +11,10 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use phaserl_export::layout::Layout;
 use phaserl_export::{
-    Activation, DenseSpec, GruSpec, Head, Header, Interpolation, LayerSpec, Layout, Provenance,
-    Variant, encode_to_vec,
+    Activation, DenseSpec, GruSpec, Head, Header, Interpolation, LayerSpec, Provenance, Variant,
+    encode_to_vec,
 };
 use phaserl_runtime::{Policy, RecurrentState, Workspace};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -168,7 +169,6 @@ fn bench(c: &mut Criterion) {
 
     // The floor: the phase actor's weight bytes, read as fast as this machine reads memory.
     let words: Vec<u64> = q
-        .network()
         .file()
         .payload()
         .chunks_exact(8)

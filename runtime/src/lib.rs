@@ -6,30 +6,37 @@
 compile_error!("the runtime serves no weights: enable at least one of the features f32, f16, i8");
 
 mod error;
-pub mod estimator;
+mod estimator;
 mod gru;
 mod layers;
-pub mod network;
-pub mod phase;
-pub mod policy;
+mod network;
+mod phase;
+mod policy;
 pub mod replay;
 
 pub use error::{Error, Result};
 pub use estimator::PhaseEstimator;
 pub use gru::RecurrentState;
-pub use network::{Buffers, Network, Observation, SliceWorkspace, Workspace};
-pub use phase::{ControlPoints, PhaseFunction, PhaseMixer, PhaseTable};
-pub use phaserl_export as export;
+pub use network::{Buffers, Observation, SliceWorkspace, Workspace};
 pub use policy::{Action, Decision, Policy};
-pub use replay::{Difference, Mismatch, Replay, replay};
+pub use replay::replay;
 
-/// The math a device runs that the trainer shares, defined once here: the phase function's
-/// coefficients, the phase inputs of the input-phase variants, observation normalisation, the
-/// activations, the greedy choice and the actor's action map. The trainer's batched layers call
-/// these, so what it trains is what a device computes.
+/// The math a device runs that the trainer shares, defined once here: the phase function and
+/// its precomputed tables, the phase inputs of the input-phase variants, observation
+/// normalisation, the activations, the greedy choice and the actor's action map. The trainer's
+/// batched layers call these, so what it trains is what a device computes.
 pub mod math {
     pub use crate::layers::activate;
     pub use crate::network::normalise;
-    pub use crate::phase::{CYCLE, ControlPoints, PhaseFunction, phase_inputs};
+    pub use crate::phase::{CYCLE, ControlPoints, PhaseFunction, PhaseTable, phase_inputs};
     pub use crate::policy::{argmax, to_bounds};
+}
+
+/// The types of the file format ([`phaserl_export`]) that appear in the runtime's own
+/// signatures, so that a firmware crate needs no second dependency to name them.
+pub mod format {
+    pub use phaserl_export::log::Log;
+    pub use phaserl_export::{
+        Activation, Error, EstimatorSpec, Head, Header, Interpolation, PolicyFile, Variant,
+    };
 }

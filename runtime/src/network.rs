@@ -1,7 +1,9 @@
 //! The network a policy file describes: dense layers and GRU layers, phase-functioned or plain,
 //! evaluated over the file's bytes into a caller-owned [`Workspace`].
 
-use phaserl_export::{Activation, F32s, GateLayout, LayerLayout, LayerSpec, PolicyFile};
+use phaserl_export::{Activation, F32s, LayerSpec, PolicyFile};
+
+use phaserl_export::layout::{GateLayout, LayerLayout};
 
 use crate::gru::GruWeights;
 use crate::layers::DenseWeights;
@@ -10,7 +12,7 @@ use crate::{Error, Result};
 
 /// The runtime's only RAM: two activation buffers of `N` values each, used in turn by the layers.
 ///
-/// `N` must be at least the policy's widest layer (see [`Network::required_capacity`]); a policy
+/// `N` must be at least the policy's widest layer (see [`Policy::required_capacity`](crate::Policy::required_capacity)); a policy
 /// that needs more is refused with [`Error::Capacity`], never overrun. A workspace is plain data:
 /// put it in a `static`, on the stack, or anywhere else.
 #[derive(Debug, Clone)]
@@ -115,14 +117,14 @@ impl Observation<'_> {
 /// A policy file's network (dense layers, and GRU layers for recurrent policies) over the
 /// file's weights, read in place.
 #[derive(Debug, Clone)]
-pub struct Network<'a> {
+pub(crate) struct Network<'a> {
     file: PolicyFile<'a>,
     phase: Option<PhaseMixer>,
 }
 
 impl<'a> Network<'a> {
     /// The network a checked policy file describes.
-    pub fn new(file: PolicyFile<'a>) -> Result<Self> {
+    pub(crate) fn new(file: PolicyFile<'a>) -> Result<Self> {
         let encoding = file.encoding();
         if !crate::layers::serves(encoding) {
             return Err(Error::Encoding(encoding.name()));
@@ -132,27 +134,27 @@ impl<'a> Network<'a> {
     }
 
     /// The policy file behind the network.
-    pub fn file(&self) -> &PolicyFile<'a> {
+    pub(crate) fn file(&self) -> &PolicyFile<'a> {
         &self.file
     }
 
     /// Values each workspace buffer must hold for this network.
-    pub fn required_capacity(&self) -> usize {
+    pub(crate) fn required_capacity(&self) -> usize {
         self.file.header().max_width()
     }
 
     /// Observation entries the network expects.
-    pub fn observation_dim(&self) -> usize {
+    pub(crate) fn observation_dim(&self) -> usize {
         self.file.header().observation_dim as usize
     }
 
     /// Outputs the network produces.
-    pub fn output_dim(&self) -> usize {
+    pub(crate) fn output_dim(&self) -> usize {
         self.file.header().network_outputs()
     }
 
     /// Checks that `workspace` is wide enough for this network.
-    pub fn check_capacity<W: Buffers + ?Sized>(&self, workspace: &W) -> Result<()> {
+    pub(crate) fn check_capacity<W: Buffers + ?Sized>(&self, workspace: &W) -> Result<()> {
         let needed = self.required_capacity();
         if needed > workspace.width() {
             return Err(Error::Capacity {
@@ -164,7 +166,7 @@ impl<'a> Network<'a> {
     }
 
     /// Hidden-state values the network keeps between steps (0 for a feed-forward network).
-    pub fn state_len(&self) -> usize {
+    pub(crate) fn state_len(&self) -> usize {
         self.file.header().state_len()
     }
 
@@ -235,33 +237,10 @@ impl<'a> Network<'a> {
         Ok(expected + n)
     }
 
-    /// Runs a feed-forward network on `obs` at `phase` and returns its outputs, which live in
-    /// `workspace`. A recurrent network needs [`step`](Self::step).
-    pub fn forward<'w, W: Buffers + ?Sized>(
-        &self,
-        workspace: &'w mut W,
-        obs: &[f32],
-        phase: f32,
-    ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, &mut [], Observation::Values(obs), phase)
-            .map(|(out, _)| out)
-    }
-
-    /// One step of a recurrent (or feed-forward) network: like [`forward`](Self::forward), and
-    /// the GRU layers read and update `state` (zero it at an episode's start).
-    pub fn step<'w, W: Buffers + ?Sized>(
-        &self,
-        workspace: &'w mut W,
-        state: &mut [f32],
-        obs: &[f32],
-        phase: f32,
-    ) -> Result<&'w [f32]> {
-        self.forward_with_spare(workspace, state, Observation::Values(obs), phase)
-            .map(|(out, _)| out)
-    }
-
-    /// [`forward`](Self::forward), also handing back the workspace buffer the outputs are not in.
-    pub(crate) fn forward_with_spare<'w, W: Buffers + ?Sized>(
+    /// Runs the network on `obs` at `phase`, the GRU layers reading and updating `state`
+    /// (empty for a feed-forward network), and returns the outputs and the workspace buffer
+    /// they are not in (where an actor writes its action).
+    pub(crate) fn forward<'w, W: Buffers + ?Sized>(
         &self,
         workspace: &'w mut W,
         state: &mut [f32],

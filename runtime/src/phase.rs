@@ -38,7 +38,7 @@ pub struct PhaseFunction {
 
 /// The Catmull-Rom basis at `w` in `[0, 1]`: coefficients of the control points `i - 1`, `i`,
 /// `i + 1` and `i + 2`.
-pub fn catmull_rom(w: f32) -> [f32; 4] {
+pub(crate) fn catmull_rom(w: f32) -> [f32; 4] {
     let w2 = w * w;
     let w3 = w2 * w;
     [
@@ -174,7 +174,7 @@ impl PhaseTable {
 
 /// How a policy mixes its weight sets at a phase: the spline over control points, or a table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PhaseMixer {
+pub(crate) enum PhaseMixer {
     /// The exact Catmull-Rom spline.
     Spline(PhaseFunction),
     /// A precomputed table.
@@ -209,7 +209,7 @@ impl PhaseMixer {
 }
 
 /// `phase` wrapped into `[0, 2pi)`.
-pub fn wrap(phase: f32) -> Result<f32> {
+pub(crate) fn wrap(phase: f32) -> Result<f32> {
     if !phase.is_finite() {
         return Err(Error::NonFinitePhase);
     }

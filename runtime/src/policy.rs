@@ -75,13 +75,39 @@ impl<'a> Policy<'a> {
     /// [`from_bytes`](Self::from_bytes), also checking that `workspace` is wide enough.
     pub fn load<W: Buffers + ?Sized>(bytes: &'a [u8], workspace: &W) -> Result<Self> {
         let policy = Self::from_bytes(bytes)?;
-        policy.network().check_capacity(workspace)?;
+        policy.check_capacity(workspace)?;
         Ok(policy)
     }
 
-    /// The network.
-    pub fn network(&self) -> &Network<'a> {
-        &self.network
+    /// The policy file it reads its weights from (header, layout, checksum).
+    pub fn file(&self) -> &PolicyFile<'a> {
+        self.network.file()
+    }
+
+    /// Entries an observation has.
+    pub fn observation_dim(&self) -> usize {
+        self.network.observation_dim()
+    }
+
+    /// Outputs the network gives: Q-values, or an actor's action dimensions.
+    pub fn output_dim(&self) -> usize {
+        self.network.output_dim()
+    }
+
+    /// The width each of a workspace's two buffers needs (the widest layer's).
+    pub fn required_capacity(&self) -> usize {
+        self.network.required_capacity()
+    }
+
+    /// Refuses `workspace` with [`Error::Capacity`] when its buffers are narrower than
+    /// [`required_capacity`](Self::required_capacity).
+    pub fn check_capacity<W: Buffers + ?Sized>(&self, workspace: &W) -> Result<()> {
+        self.network.check_capacity(workspace)
+    }
+
+    /// Hidden-state values a recurrent policy keeps between steps (0 for a feed-forward one).
+    pub fn state_len(&self) -> usize {
+        self.network.state_len()
     }
 
     /// What its outputs are: Q-values or an actor's.
@@ -89,16 +115,19 @@ impl<'a> Policy<'a> {
         self.head
     }
 
-    fn decide<'w, W: Buffers + ?Sized>(
+    /// The decision for `obs` at `phase`, with `state` carrying a recurrent policy's memory
+    /// from the previous step (empty for a feed-forward one) and the observation as values or
+    /// little-endian bytes: the one forward pass that [`act`](Self::act) and
+    /// [`step`](Self::step) wrap, for callers that hold the state in a slice (the C interface,
+    /// replay).
+    pub fn decide<'w, W: Buffers + ?Sized>(
         &self,
         workspace: &'w mut W,
         state: &mut [f32],
         obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
-        let (y, spare) = self
-            .network
-            .forward_with_spare(workspace, state, obs, phase)?;
+        let (y, spare) = self.network.forward(workspace, state, obs, phase)?;
         match self.head {
             Head::QValues => Ok(Decision {
                 outputs: y,
@@ -155,22 +184,10 @@ impl<'a> Policy<'a> {
         )
     }
 
-    /// [`step`](Self::step) with the hidden state in a slice and the observation given either
-    /// way: the most general entry point, which the C interface and the replay check use.
-    pub fn step_with<'w, W: Buffers + ?Sized>(
-        &self,
-        workspace: &'w mut W,
-        state: &mut [f32],
-        obs: Observation<'_>,
-        phase: f32,
-    ) -> Result<Decision<'w>> {
-        self.decide(workspace, state, obs, phase)
-    }
-
     /// The phase estimator the file carries, at phase 0: for policies whose phase the device
     /// computes from its own observation (`None` when the caller supplies the phase).
     pub fn estimator(&self) -> Result<Option<PhaseEstimator>> {
-        self.network()
+        self.network
             .file()
             .header()
             .estimator
@@ -180,6 +197,6 @@ impl<'a> Policy<'a> {
 
     /// Whether the policy keeps a hidden state between steps.
     pub fn is_recurrent(&self) -> bool {
-        self.network().state_len() > 0
+        self.network.state_len() > 0
     }
 }

@@ -3,7 +3,7 @@
 //! ones bit for bit. A device can run this over a log in flash; the trainer's `phaserl replay`
 //! is this function.
 
-use phaserl_export::{Log, LoggedAction};
+use phaserl_export::log::{Log, LoggedAction};
 
 use crate::network::{Buffers, Observation};
 use crate::policy::{Action, Policy};
@@ -73,21 +73,20 @@ pub fn replay<W: Buffers + ?Sized>(
     state: &mut [f32],
 ) -> Result<Replay> {
     let h = log.header();
-    let file = policy.network().file();
+    let file = policy.file();
     if h.policy_crc != file.checksum() {
         return Err(Error::LogPolicy {
             logged: h.policy_crc,
             loaded: file.checksum(),
         });
     }
-    let net = policy.network();
-    if h.observation_dim as usize != net.observation_dim()
-        || h.output_dim as usize != net.output_dim()
+    if h.observation_dim as usize != policy.observation_dim()
+        || h.output_dim as usize != policy.output_dim()
     {
         return Err(Error::LogShape);
     }
-    net.check_capacity(workspace)?;
-    let needed = net.state_len();
+    policy.check_capacity(workspace)?;
+    let needed = policy.state_len();
     let Some(state) = state.get_mut(..needed) else {
         return Err(Error::StateCapacity {
             needed,
@@ -126,7 +125,7 @@ pub fn replay<W: Buffers + ?Sized>(
                 });
             }
         }
-        let decision = match policy.step_with(workspace, state, obs, logged.phase()) {
+        let decision = match policy.decide(workspace, state, obs, logged.phase()) {
             Ok(d) => d,
             Err(e) => return mismatch(Difference::Refused(e)),
         };

@@ -1,5 +1,5 @@
 #!/bin/sh
-# Regenerates the policies and episode logs in this folder, which `tests/replay.rs` and the
+# Regenerates the policies and episode logs in this folder, which `tests/it/replay.rs` and the
 # three-build step of `.ci/run` replay bit for bit. Run from anywhere: sh tests/data/make.sh
 set -eu
 cd "$(dirname "$0")/../.."

@@ -2,7 +2,9 @@
 //! What `phaserl inspect --json` prints and what the Python package's `Policy.info()` returns,
 //! made in one place so the two cannot drift apart.
 
-use phaserl_export::{Head, LayerLayout, LayerSpec, PolicyFile};
+use phaserl_export::{Head, LayerSpec, PolicyFile};
+
+use phaserl_export::layout::LayerLayout;
 use serde::Serialize;
 
 use crate::Result;
@@ -120,7 +122,7 @@ pub fn json(bytes: &[u8]) -> Result<String> {
         .zip(&layout.layers)
         .map(|(spec, l)| {
             let (inputs, outputs) = (spec.inputs(), spec.outputs());
-            let weights = |g: &phaserl_export::GateLayout, cols: usize| -> Weights {
+            let weights = |g: &phaserl_export::layout::GateLayout, cols: usize| -> Weights {
                 rows(file.weights(g).iter(), outputs * cols)
                     .into_iter()
                     .map(|cp| cp.chunks(cols).map(<[f32]>::to_vec).collect())

@@ -29,7 +29,7 @@ pub struct Footprint {
     /// Deepest stack one `step` reached, measured on this machine's build by stack painting.
     pub stack_bytes: usize,
     /// Where every figure above was measured: this host's architecture. On-target figures for
-    /// Cortex-M come from `firmware/budgets.sh` (the README's firmware table).
+    /// Cortex-M come from `firmware/budgets.sh` (the firmware table in docs/firmware.md).
     pub measured_on: &'static str,
     /// How the weights are stored (`f32`, `f16`, `i8`).
     pub weights: &'static str,
@@ -67,15 +67,14 @@ fn stack_depth(bytes: &[u8]) -> Result<usize> {
         .stack_size(4 * PAINT)
         .spawn(move || -> Result<usize> {
             let policy = Policy::from_bytes(&bytes)?;
-            let net = policy.network();
-            let mut memory = vec![0.0f32; 2 * net.required_capacity()];
-            let mut state = vec![0.0f32; net.state_len()];
-            let obs = vec![0.5f32; net.observation_dim()];
+            let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
+            let mut state = vec![0.0f32; policy.state_len()];
+            let obs = vec![0.5f32; policy.observation_dim()];
             let low = paint();
             let top = low + PAINT;
             {
                 let mut ws = SliceWorkspace::new(&mut memory);
-                let d = policy.step_with(
+                let d = policy.decide(
                     black_box(&mut ws),
                     black_box(&mut state),
                     phaserl_runtime::Observation::Values(black_box(&obs)),
@@ -100,17 +99,16 @@ fn stack_depth(bytes: &[u8]) -> Result<usize> {
 /// The footprint of the policy in `bytes`.
 pub fn of(bytes: &[u8]) -> Result<Footprint> {
     let policy = Policy::from_bytes(bytes)?;
-    let net = policy.network();
-    let workspace_values = net.required_capacity();
+    let workspace_values = policy.required_capacity();
     let workspace_bytes = 2 * 4 * workspace_values;
-    let recurrent_state_bytes = 4 * net.state_len();
+    let recurrent_state_bytes = 4 * policy.state_len();
     let estimator_state_bytes = match policy.estimator()? {
         Some(_) => std::mem::size_of::<phaserl_runtime::PhaseEstimator>(),
         None => 0,
     };
     Ok(Footprint {
         flash_bytes: bytes.len(),
-        payload_bytes: net.file().payload().len(),
+        payload_bytes: policy.file().payload().len(),
         workspace_values,
         workspace_bytes,
         recurrent_state_bytes,
@@ -118,6 +116,6 @@ pub fn of(bytes: &[u8]) -> Result<Footprint> {
         ram_bytes: workspace_bytes + recurrent_state_bytes + estimator_state_bytes,
         stack_bytes: stack_depth(bytes)?,
         measured_on: std::env::consts::ARCH,
-        weights: net.file().encoding().name(),
+        weights: policy.file().encoding().name(),
     })
 }

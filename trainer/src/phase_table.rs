@@ -3,10 +3,10 @@
 //! by nearest sample (one set per layer, a plain network's cost) or by linear interpolation
 //! between two. The coefficients are the runtime's, at the runtime's sample phases.
 
-use phaserl_export::{
-    GateLayout, Interpolation, LayerLayout, Layout, PolicyFile, Variant, encode_to_vec_with,
-};
-use phaserl_runtime::{ControlPoints, PhaseFunction, PhaseTable};
+use phaserl_export::{Interpolation, PolicyFile, Variant, encode_to_vec_with};
+
+use phaserl_export::layout::{GateLayout, LayerLayout, Layout};
+use phaserl_runtime::math::{ControlPoints, PhaseFunction, PhaseTable};
 
 use crate::{Error, Result};
 

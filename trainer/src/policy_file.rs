@@ -178,7 +178,7 @@ pub fn read_policy(path: &Path) -> Result<Vec<u8>> {
 
 /// Reads an episode log and checks its preamble and header; a bad log is an error naming it.
 pub fn read_log(path: &Path) -> Result<Vec<u8>> {
-    read_checked(path, |b| phaserl_export::Log::parse(b).map(drop))
+    read_checked(path, |b| phaserl_export::log::Log::parse(b).map(drop))
 }
 
 fn read_checked(

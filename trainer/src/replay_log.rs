@@ -2,7 +2,7 @@
 //! `phaserl_export::log`; the bit-exact check in `phaserl_runtime::replay`).
 
 use phaserl_export::log::f32_bytes;
-use phaserl_export::{ActionKind, LogHeader, LogStep, LogWriter, LoggedAction};
+use phaserl_export::log::{ActionKind, LogHeader, LogStep, LogWriter, LoggedAction};
 use phaserl_runtime::{Action, Decision, Policy};
 
 use crate::{Error, Result};
@@ -18,22 +18,21 @@ pub struct Recorder {
 impl Recorder {
     /// A log of `policy` acting on `environment` (seeded with `seed`).
     pub fn new(policy: &Policy<'_>, environment: &str, seed: u64) -> Result<Self> {
-        let net = policy.network();
-        let header = net.file().header();
+        let header = policy.file().header();
         let dim =
             |v: usize| u32::try_from(v).map_err(|_| Error::Mismatch("width too large".into()));
         let action = match header.head {
             phaserl_export::Head::QValues => ActionKind::Discrete,
             phaserl_export::Head::Actor => ActionKind::Continuous {
-                dim: dim(net.output_dim())?,
+                dim: dim(policy.output_dim())?,
             },
         };
         let writer = LogWriter::new(&LogHeader {
-            policy_crc: net.file().checksum(),
+            policy_crc: policy.file().checksum(),
             environment,
             seed,
-            observation_dim: dim(net.observation_dim())?,
-            output_dim: dim(net.output_dim())?,
+            observation_dim: dim(policy.observation_dim())?,
+            output_dim: dim(policy.output_dim())?,
             action,
         })?;
         Ok(Recorder {
@@ -96,8 +95,8 @@ impl Recorder {
 
 /// What a replay's first mismatch was, in words (`phaserl replay` and the Python package's
 /// `replay` say it alike).
-pub fn difference_text(difference: &phaserl_runtime::Difference) -> String {
-    use phaserl_runtime::Difference;
+pub fn difference_text(difference: &phaserl_runtime::replay::Difference) -> String {
+    use phaserl_runtime::replay::Difference;
     match *difference {
         Difference::Output {
             index,

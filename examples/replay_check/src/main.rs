@@ -3,14 +3,14 @@
 
 use std::process::ExitCode;
 
-use phaserl_export::Log;
+use phaserl_export::log::Log;
 use phaserl_runtime::{Policy, Workspace, replay};
 
-fn check(policy: &[u8], log: &[u8]) -> Result<phaserl_runtime::Replay, String> {
+fn check(policy: &[u8], log: &[u8]) -> Result<phaserl_runtime::replay::Replay, String> {
     let mut ws = Box::new(Workspace::<1024>::new());
     let policy = Policy::load(policy, &*ws).map_err(|e| e.to_string())?;
     let log = Log::parse(log).map_err(|e| e.to_string())?;
-    let mut state = vec![0.0f32; policy.network().state_len()];
+    let mut state = vec![0.0f32; policy.state_len()];
     replay(&policy, &log, &mut *ws, &mut state).map_err(|e| e.to_string())
 }
 

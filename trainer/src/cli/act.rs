@@ -57,7 +57,7 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
     let bytes = policy_file::read_policy(&a.policy)?;
     let policy = Policy::from_bytes(&bytes)?;
     // Buffers sized from the policy: any width it has fits.
-    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
+    let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
     let mut ws = SliceWorkspace::new(&mut memory);
     let (obs, file_phases) = match (&a.obs, &a.obs_file) {
         (Some(text), _) => (
@@ -114,13 +114,13 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
             phases.len()
         )));
     }
-    let mut state = vec![0.0f32; policy.network().state_len()];
+    let mut state = vec![0.0f32; policy.state_len()];
     let mut log = match &a.record {
         Some(_) => Some(crate::replay_log::Recorder::new(&policy, "sequence", 0)?),
         None => None,
     };
     for (t, (o, &p)) in obs.iter().zip(&phases).enumerate() {
-        let d = policy.step_with(&mut ws, &mut state, Observation::Values(o), p)?;
+        let d = policy.decide(&mut ws, &mut state, Observation::Values(o), p)?;
         if let Some(log) = &mut log {
             log.push(t == 0, o, p, &d)?;
         }

@@ -66,7 +66,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     };
     let policy = bytes.as_deref().map(Policy::from_bytes).transpose()?;
     let frames = policy.as_ref().map_or(1, |p| {
-        (p.network().observation_dim() / crate::experiments::run::GRID_FRAME).max(1)
+        (p.observation_dim() / crate::experiments::run::GRID_FRAME).max(1)
     });
     let mut env = spec.build(start, a.seed, frames)?;
     let mut log = match (&a.record, &policy) {

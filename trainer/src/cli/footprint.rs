@@ -42,7 +42,7 @@ pub(super) fn footprint(a: FootprintArgs) -> Result<()> {
     outln!(
         "  All three are measured on this host ({}), weights stored as {}. For a Cortex-M core \
          (flash with the runtime's code, stack and instructions on the emulated core), see the \
-         README's firmware table and firmware/budgets.sh.",
+         firmware table in docs/firmware.md and firmware/budgets.sh.",
         f.measured_on,
         f.weights
     );

@@ -22,12 +22,12 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
     let bytes = policy_file::read_policy(&a.policy)?;
     let log_bytes = policy_file::read_log(&a.log)?;
     let policy = Policy::from_bytes(&bytes)?;
-    let mut memory = vec![0.0f32; 2 * policy.network().required_capacity()];
-    let log = phaserl_export::Log::parse(&log_bytes).map_err(|source| Error::File {
+    let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
+    let log = phaserl_export::log::Log::parse(&log_bytes).map_err(|source| Error::File {
         path: a.log.display().to_string(),
         source,
     })?;
-    let mut state = vec![0.0f32; policy.network().state_len()];
+    let mut state = vec![0.0f32; policy.state_len()];
     let r = phaserl_runtime::replay(
         &policy,
         &log,

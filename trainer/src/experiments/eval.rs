@@ -87,7 +87,7 @@ pub fn evaluate_recorded<E: Environment>(
     }
     let space = env.action_space();
     if let Some(p) = policy {
-        let want = p.network().observation_dim();
+        let want = p.observation_dim();
         if want != env.observation_dim() {
             return Err(Error::Mismatch(format!(
                 "the policy reads {want} observation values, the environment gives {}",
@@ -97,9 +97,9 @@ pub fn evaluate_recorded<E: Environment>(
     }
     let mut estimator = policy.map(Policy::estimator).transpose()?.flatten();
     // Buffers sized from the policy itself: whatever width it has, it fits.
-    let mut memory = vec![0.0f32; 2 * policy.map_or(1, |p| p.network().required_capacity())];
+    let mut memory = vec![0.0f32; 2 * policy.map_or(1, |p| p.required_capacity())];
     let mut ws = SliceWorkspace::new(&mut memory);
-    let mut state = vec![0.0f32; policy.map_or(0, |p| p.network().state_len())];
+    let mut state = vec![0.0f32; policy.map_or(0, |p| p.state_len())];
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut random_action = Vec::new();
     env.reset(Some(seed));
@@ -132,9 +132,7 @@ pub fn evaluate_recorded<E: Environment>(
                 None => env.phase(),
             };
             let decision = match policy {
-                Some(p) => {
-                    Some(p.step_with(&mut ws, &mut state, Observation::Values(obs), phase)?)
-                }
+                Some(p) => Some(p.decide(&mut ws, &mut state, Observation::Values(obs), phase)?),
                 None => None,
             };
             if let (Some(log), Some(d)) = (log.as_deref_mut(), &decision) {

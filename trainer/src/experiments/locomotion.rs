@@ -91,10 +91,10 @@ pub const ESTIMATOR_MIN_SPAN: f32 = 0.01;
 pub fn derive_estimator(body: Body, policy: &[u8]) -> Result<EstimatorSpec> {
     let policy = Policy::from_bytes(policy)?;
     let mut env = Locomotion::new(body, ESTIMATOR_SEED, None)?;
-    if policy.network().observation_dim() != env.observation_dim() {
+    if policy.observation_dim() != env.observation_dim() {
         return Err(Error::Usage(format!(
             "the policy reads {} observation values, {} gives {}",
-            policy.network().observation_dim(),
+            policy.observation_dim(),
             body.name(),
             env.observation_dim()
         )));

@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use phaserl_runtime::{ControlPoints, PhaseFunction};
+use phaserl_runtime::math::{ControlPoints, PhaseFunction};
 
 use super::Scalar;
 use super::simd::vectorized;

@@ -2,7 +2,7 @@
 //! the plain networks at every phase, and identical runs are bit-identical.
 #![cfg(feature = "mujoco")]
 
-use phaserl_export::{Provenance, Variant};
+use phaserl_export::Variant;
 use phaserl_runtime::{Policy, Workspace};
 use phaserl_trainer::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining, Learner};
 use phaserl_trainer::algos::ddpg::Ddpg;
@@ -84,16 +84,6 @@ fn small(learner: Learner) -> ActorCriticConfig {
     c
 }
 
-fn provenance() -> Provenance<'static> {
-    Provenance {
-        environment: "point-mass",
-        algorithm: "test",
-        seed: 0,
-        training_steps: 0,
-        trainer_version: "test",
-    }
-}
-
 fn train_point_mass(
     learner: Learner,
     variant: Variant,
@@ -106,7 +96,11 @@ fn train_point_mass(
             .unwrap();
     t.run(&mut env, steps, |_| {}).unwrap();
     let log = format!("{:?}", t.episodes());
-    (t.policy_bytes(provenance(), None).unwrap(), log)
+    (
+        t.policy_bytes(crate::support::provenance("point-mass", "test"), None)
+            .unwrap(),
+        log,
+    )
 }
 
 /// Greedy return through the runtime over 200 evaluation episodes.

@@ -197,7 +197,7 @@ fn an_np_to_phase_branch_acts_as_its_parent_at_its_first_step() {
         Policy::from_bytes(&parent).unwrap(),
         Policy::from_bytes(&branch).unwrap(),
     );
-    let variant = |p: &Policy| p.network().file().header().variant.control_points();
+    let variant = |p: &Policy| p.file().header().variant.control_points();
     assert_eq!((variant(&parent), variant(&branch)), (1, 4));
     assert!(branch.estimator().unwrap().is_some());
     // Every control point holds the parent's weights and the spline's four weights sum to one,

@@ -175,19 +175,13 @@ fn small(steps: u64) -> DqnConfig {
 }
 
 fn export(agent: &Dqn) -> Vec<u8> {
-    use phaserl_export::{Head, Provenance};
+    use phaserl_export::Head;
     use phaserl_trainer::policy_file::{PolicyMeta, encode};
     let meta = PolicyMeta {
         head: Head::QValues,
         action_bounds: None,
         estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "dqn",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
+        provenance: crate::support::provenance("test", "dqn"),
     };
     encode(agent.network(), &meta).unwrap()
 }

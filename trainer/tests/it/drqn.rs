@@ -1,7 +1,7 @@
 //! DRQN: sequence sampling from episodic replay, learning a task that needs memory, and the
 //! trained agent acting exactly as its exported policy does on the runtime.
 
-use phaserl_export::{Head, Provenance, Variant};
+use phaserl_export::{Head, Variant};
 use phaserl_runtime::{Action, Policy, RecurrentState, Workspace};
 use phaserl_trainer::algos::dqn::{self, DqnConfig, DqnTraining, QAgent};
 use phaserl_trainer::algos::drqn::{Drqn, SequenceConfig};
@@ -186,13 +186,7 @@ fn meta() -> PolicyMeta<'static> {
         head: Head::QValues,
         action_bounds: None,
         estimator: None,
-        provenance: Provenance {
-            environment: "cue",
-            algorithm: "drqn",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
+        provenance: crate::support::provenance("cue", "drqn"),
     }
 }
 

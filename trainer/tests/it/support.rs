@@ -1,6 +1,7 @@
 //! What the command-line tests share: running the `phaserl` binary cargo built, the files a
 //! run leaves, and a run killed with SIGKILL at its first checkpoint.
 
+use phaserl_export::Provenance;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -53,4 +54,15 @@ pub fn run_and_kill(args: &[&str], dir: &Path) {
     }
     child.kill().unwrap();
     child.wait().unwrap();
+}
+
+/// The provenance of a test policy: untrained, made by this test suite.
+pub fn provenance(environment: &'static str, algorithm: &'static str) -> Provenance<'static> {
+    Provenance {
+        environment,
+        algorithm,
+        seed: 0,
+        training_steps: 0,
+        trainer_version: "test",
+    }
 }

@@ -18,7 +18,7 @@ struct TableRow {
     max_action_error: f32,
 }
 
-/// The phase-table comparison of the README: a Hopper-sized phase actor (11-400-300-3, k = 4,
+/// The phase-table comparison of docs/runtime.md: a Hopper-sized phase actor (11-400-300-3, k = 4,
 /// random weights, tanh outputs in [-1, 1]) exact and as tables.
 pub(super) fn run(a: &BenchArgs) -> Result<()> {
     use crate::nn::Mlp;
@@ -111,7 +111,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
         )?;
         let row = TableRow {
             policy: name.clone(),
-            weight_bytes: p.network().file().payload().len(),
+            weight_bytes: p.file().payload().len(),
             file_bytes: bytes.len(),
             us_per_action: 1e6 / rate,
             max_action_error: max_err,

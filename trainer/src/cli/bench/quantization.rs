@@ -2,7 +2,9 @@
 //! observations and phases of an episode log the f32 policy recorded (real rollouts), through
 //! the runtime: bytes, time per action, and how far outputs and actions move.
 
-use phaserl_export::{Log, WeightEncoding};
+use phaserl_export::WeightEncoding;
+
+use phaserl_export::log::Log;
 use phaserl_runtime::{Action, Decision, Observation, Policy, SliceWorkspace};
 use serde::Serialize;
 
@@ -33,8 +35,8 @@ struct Runner<'a> {
 impl<'a> Runner<'a> {
     fn new(bytes: &'a [u8]) -> Result<Self> {
         let policy = Policy::from_bytes(bytes)?;
-        let memory = vec![0.0f32; 2 * policy.network().required_capacity()];
-        let state = vec![0.0f32; policy.network().state_len()];
+        let memory = vec![0.0f32; 2 * policy.required_capacity()];
+        let state = vec![0.0f32; policy.state_len()];
         Ok(Runner {
             policy,
             memory,
@@ -52,7 +54,7 @@ impl<'a> Runner<'a> {
         let obs = Observation::Values(&input.obs);
         let d = self
             .policy
-            .step_with(&mut ws, &mut self.state, obs, input.phase)?;
+            .decide(&mut ws, &mut self.state, obs, input.phase)?;
         Ok(read(&d))
     }
 
@@ -170,7 +172,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
             .collect();
         let greedy_agreement = (!discrete.is_empty())
             .then(|| discrete.iter().filter(|&&x| x).count() as f64 / discrete.len() as f64);
-        let weight_bytes = runner.policy.network().file().payload().len();
+        let weight_bytes = runner.policy.file().payload().len();
         let mut i = 0;
         let rate = median_rate(
             a.rounds,

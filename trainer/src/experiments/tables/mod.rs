@@ -253,7 +253,7 @@ pub fn read_eval(path: &Path) -> Result<EvalRecord> {
 /// Evaluates `policy_bytes` greedily through the runtime, from the paper's start cell.
 pub fn evaluate_policy(env: &EnvSpec, policy_bytes: &[u8], episodes: usize) -> Result<EvalStats> {
     let policy = Policy::from_bytes(policy_bytes)?;
-    let frames = (policy.network().observation_dim() / GRID_FRAME).max(1);
+    let frames = (policy.observation_dim() / GRID_FRAME).max(1);
     let mut e = env.build(Some(EVAL_START), EVAL_SEED, frames)?;
     evaluate(&mut e, Some(&policy), episodes, EVAL_SEED)
 }

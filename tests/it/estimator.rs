@@ -1,8 +1,7 @@
 //! The height-band phase estimator (runtime, `no_std`): the phase sequence over a synthetic
 //! hop, its memory at zero velocity, its parameters through the policy file, and bad input.
 
-mod common;
-
+use crate::support::provenance;
 use std::f32::consts::{PI, TAU};
 
 use phaserl_export::{EstimatorSpec, Head, PolicyFile, Variant};
@@ -63,7 +62,7 @@ fn one_hop_runs_once_around_the_cycle() {
 
 #[test]
 fn the_parameters_travel_in_the_policy_file() {
-    let (mlp, _) = common::random_policy(
+    let (mlp, _) = crate::support::random_policy(
         Variant::Functioned { control_points: 4 },
         &[11, 16, 3],
         Head::Actor,
@@ -84,13 +83,7 @@ fn the_parameters_travel_in_the_policy_file() {
             head: Head::Actor,
             action_bounds: Some((&low, &high)),
             estimator: Some(spec),
-            provenance: phaserl_export::Provenance {
-                environment: "hopper-v5",
-                algorithm: "init",
-                seed: 0,
-                training_steps: 0,
-                trainer_version: "test",
-            },
+            provenance: provenance("hopper-v5", "init", 0),
         },
     )
     .unwrap();
@@ -111,7 +104,8 @@ fn the_parameters_travel_in_the_policy_file() {
     let want = TAU - TAU * band as f32 / 6.0;
     assert!((e.phase(&obs).unwrap() - want).abs() < 1e-6);
     // No estimator in an ordinary file.
-    let (_, plain) = common::random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 1);
+    let (_, plain) =
+        crate::support::random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 1);
     assert!(
         Policy::from_bytes(&plain)
             .unwrap()

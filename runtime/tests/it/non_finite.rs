@@ -2,10 +2,9 @@
 //! kind, even where an activation would hide it (`relu(NaN)` is 0, `tanh(inf)` and
 //! `sigmoid(inf)` are 1): crafted policies whose weights (about 3e38) overflow f32.
 
-mod common;
-
-use common::{VARIANTS, dense, header};
-use phaserl_export::{Activation, GruSpec, LayerSpec, Layout, Variant, encode_to_vec};
+use crate::support::{VARIANTS, dense, header};
+use phaserl_export::layout::Layout;
+use phaserl_export::{Activation, GruSpec, LayerSpec, Variant, encode_to_vec};
 use phaserl_runtime::{Error, Policy, RecurrentState, Workspace};
 
 /// A Q policy of `variant` with these layers, every weight and bias `value`.

@@ -1,20 +1,25 @@
 //! Episode logs: record an episode per policy kind through the trainer's evaluation (or a
 //! synthetic sequence for the actor), replay it through the runtime bit for bit, and see a
 //! flipped bit reported at exactly the step it was flipped in. (The committed logs in
-//! `tests/data` are replayed by `runtime/tests/committed_logs.rs`, which `.ci/run` also runs
+//! `tests/data` are replayed by `runtime/tests/it/committed_logs.rs`, which `.ci/run` also runs
 //! with the runtime built at opt-level 0, 3 and for the native CPU.)
 
-mod common;
+use crate::support::provenance;
+use phaserl_export::{Head, Variant};
 
-use phaserl_export::{Head, Log, Variant};
-use phaserl_runtime::{Difference, Policy, RecurrentState, Workspace, replay};
+use phaserl_export::log::Log;
+use phaserl_runtime::replay::Difference;
+use phaserl_runtime::{Policy, RecurrentState, Workspace, replay};
 use phaserl_trainer::experiments::eval::evaluate_recorded;
 use phaserl_trainer::experiments::run::EnvSpec;
 use phaserl_trainer::nn::RecurrentNet;
 use phaserl_trainer::replay_log::Recorder;
 use rand::RngExt;
 
-fn replay_bytes(policy: &[u8], log: &[u8]) -> phaserl_runtime::Result<phaserl_runtime::Replay> {
+fn replay_bytes(
+    policy: &[u8],
+    log: &[u8],
+) -> phaserl_runtime::Result<phaserl_runtime::replay::Replay> {
     let policy = Policy::from_bytes(policy)?;
     let log = Log::parse(log)?;
     let mut ws = Box::new(Workspace::<512>::new());
@@ -38,7 +43,7 @@ fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
     let freeway = EnvSpec::Freeway {
         setting: "8:8,pi:0".into(),
     };
-    let (_, q) = common::random_policy(
+    let (_, q) = crate::support::random_policy(
         Variant::Functioned { control_points: 4 },
         &[30, 8, 8, 5],
         Head::QValues,
@@ -60,10 +65,10 @@ fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
             phaserl_export::Activation::Relu,
             phaserl_export::Activation::Linear,
         ],
-        &mut common::rng(4),
+        &mut crate::support::rng(4),
     )
     .unwrap();
-    let r = common::recurrent_policy_bytes(&net);
+    let r = crate::support::recurrent_policy_bytes(&net);
     let r_log = record_episodes(&wind, &r, 1, 2);
 
     let actor = estimator_actor();
@@ -79,7 +84,7 @@ fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
 /// vertical velocity in entry 5).
 fn estimator_actor() -> Vec<u8> {
     use phaserl_trainer::policy_file::{PolicyMeta, encode};
-    let (mlp, _) = common::random_policy(
+    let (mlp, _) = crate::support::random_policy(
         Variant::Functioned { control_points: 4 },
         &[11, 64, 64, 3],
         Head::Actor,
@@ -99,13 +104,7 @@ fn estimator_actor() -> Vec<u8> {
                 low: 0.9,
                 high: 1.5,
             }),
-            provenance: phaserl_export::Provenance {
-                environment: "hops",
-                algorithm: "init",
-                seed: 5,
-                training_steps: 0,
-                trainer_version: "test",
-            },
+            provenance: provenance("hops", "init", 5),
         },
     )
     .unwrap()
@@ -120,7 +119,7 @@ fn record_hops(actor: &[u8], skew: Option<usize>) -> Vec<u8> {
     let mut recorder = Recorder::new(&p, "hops", 0).unwrap();
     let mut ws = Box::new(Workspace::<512>::new());
     let mut state = RecurrentState::<1>::new();
-    let mut rng = common::rng(6);
+    let mut rng = crate::support::rng(6);
     for t in 0..300 {
         if t % 100 == 0 {
             est.reset();

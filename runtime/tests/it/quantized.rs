@@ -3,12 +3,11 @@
 //! weights widen exactly and the sums keep their order); an i8 row is its integer sum times the
 //! row's scale plus the bias, in that order.
 
-mod common;
-
-use common::{VARIANTS, dense, header};
+use crate::support::{VARIANTS, dense, header};
+use phaserl_export::layout::Layout;
 use phaserl_export::{
-    Activation, GruSpec, Header, LayerSpec, Layout, PolicyFile, Variant, WeightEncoding,
-    encode_to_vec, encode_to_vec_with,
+    Activation, GruSpec, Header, LayerSpec, PolicyFile, Variant, WeightEncoding, encode_to_vec,
+    encode_to_vec_with,
 };
 use phaserl_runtime::{Policy, RecurrentState, Workspace};
 

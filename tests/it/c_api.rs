@@ -61,7 +61,7 @@ fn rust_lines(bytes: &[u8]) -> Vec<String> {
     let policy = Policy::from_bytes(bytes).unwrap();
     let mut ws = Box::new(Workspace::<512>::new());
     let mut state = RecurrentState::<64>::new();
-    let n_obs = policy.network().observation_dim();
+    let n_obs = policy.observation_dim();
     let mut estimator = policy.estimator().unwrap();
     (0..40)
         .map(|t: i32| {
@@ -117,7 +117,7 @@ fn the_c_example_acts_like_rust_and_names_every_failure() {
             ],
             "{name}"
         );
-        let steps = phaserl_export::Log::parse(&std::fs::read(&log).unwrap())
+        let steps = phaserl_export::log::Log::parse(&std::fs::read(&log).unwrap())
             .unwrap()
             .steps()
             .count();

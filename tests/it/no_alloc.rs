@@ -1,12 +1,10 @@
 //! The runtime acts without touching the heap: a counting global allocator sees zero
 //! allocations over 10,000 actions of each policy kind.
 
-mod common;
-
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use common::*;
+use crate::support::*;
 use phaserl::export::{Head, Variant};
 use phaserl::runtime::{Policy, Workspace};
 
@@ -150,7 +148,7 @@ fn replaying_a_log_allocates_nothing() {
         let mut state = [0.0f32; 32];
         let (r, n) = count(|| {
             let p = Policy::load(&policy, &*ws).unwrap();
-            let l = phaserl::export::Log::parse(&log).unwrap();
+            let l = phaserl::export::log::Log::parse(&log).unwrap();
             phaserl::runtime::replay(&p, &l, &mut *ws, &mut state).unwrap()
         });
         assert!(r.is_exact() && r.matched > 0, "{name}");

@@ -2,8 +2,6 @@
 //! spline's outputs, nearest tables serve the nearest sample, linear ones read both, the
 //! error shrinks as samples grow, recurrent policies tabulate too, and bad requests are refused.
 
-mod common;
-
 use std::f32::consts::TAU;
 
 use phaserl_export::PolicyFile;
@@ -30,7 +28,7 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
 }
 
 fn actor() -> Vec<u8> {
-    common::random_policy(
+    crate::support::random_policy(
         Variant::Functioned { control_points: 5 },
         &[11, 40, 30, 3],
         Head::Actor,
@@ -88,7 +86,7 @@ fn nearest_serves_the_closest_sample_and_linear_interpolates() {
 #[test]
 fn more_samples_give_smaller_errors() {
     let exact = actor();
-    let mut rng = common::rng(2);
+    let mut rng = crate::support::rng(2);
     use rand::RngExt;
     let inputs: Vec<(Vec<f32>, f32)> = (0..400)
         .map(|_| {
@@ -133,10 +131,10 @@ fn recurrent_policies_tabulate_and_bad_requests_are_refused() {
         8,
         &[8, 5],
         &[Activation::Relu, Activation::Linear],
-        &mut common::rng(5),
+        &mut crate::support::rng(5),
     )
     .unwrap();
-    let bytes = common::recurrent_policy_bytes(&net);
+    let bytes = crate::support::recurrent_policy_bytes(&net);
     let table = tabulate(&bytes, 8, Interpolation::Linear).unwrap();
     let obs = vec![1.0f32; 10];
     let d = max_diff(
@@ -151,7 +149,7 @@ fn recurrent_policies_tabulate_and_bad_requests_are_refused() {
         );
     }
     let (_, plain) =
-        common::random_policy(Variant::InputPhase, &[4, 8, 2], Head::QValues, false, 1);
+        crate::support::random_policy(Variant::InputPhase, &[4, 8, 2], Head::QValues, false, 1);
     assert!(
         tabulate(&plain, 8, Interpolation::Nearest).is_err(),
         "needs a phase policy"

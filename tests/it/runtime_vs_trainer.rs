@@ -1,9 +1,7 @@
 //! The trainer's batched forward pass and the runtime's forward pass over the exported file agree
 //! to 1e-5 relative, and give identical greedy actions.
 
-mod common;
-
-use common::*;
+use crate::support::*;
 use phaserl::export::Head;
 use phaserl::runtime::{Action, Policy, Workspace};
 use phaserl::trainer::nn::MlpCache;

@@ -2,9 +2,12 @@
 //! stored number a reader must refuse.
 
 use phaserl_export::{
-    Activation, DenseSpec, Error, GruSpec, Head, Header, LayerSpec, Layout, PolicyFile, Provenance,
-    Variant, WeightEncoding, encode_to_vec, encode_to_vec_with,
+    Activation, DenseSpec, Error, GruSpec, Head, Header, LayerSpec, PolicyFile, Variant,
+    WeightEncoding, encode_to_vec, encode_to_vec_with,
 };
+
+use crate::support::provenance;
+use phaserl_export::layout::Layout;
 
 /// An actor with normalisation, a GRU and two dense layers: every kind of array.
 fn header(variant: Variant) -> Header<'static> {
@@ -31,13 +34,7 @@ fn header(variant: Variant) -> Header<'static> {
         observation_norm: true,
         layers: layers.into_iter().collect(),
         estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "none",
-            seed: 7,
-            training_steps: 11,
-            trainer_version: "0",
-        },
+        provenance: provenance(),
     }
 }
 

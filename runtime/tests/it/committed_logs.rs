@@ -2,7 +2,7 @@
 //! `tests/data/make.sh`) replay bit for bit with this build of the runtime. `.ci/run` runs
 //! this crate's tests built at opt-level 0, at opt-level 3 and for the native CPU.
 
-use phaserl_export::Log;
+use phaserl_export::log::Log;
 use phaserl_runtime::{Policy, Workspace, replay};
 
 #[test]

@@ -1,5 +1,4 @@
 //! Random networks, exported through the trainer, for the cross-crate tests.
-#![allow(dead_code)]
 
 use phaserl::export::{Activation, Head, Provenance, Variant};
 use phaserl::trainer::nn::{Mlp, ObsNorm, RecurrentNet};
@@ -58,13 +57,7 @@ pub fn random_policy(
         head,
         action_bounds: (head == Head::Actor).then_some((low.as_slice(), high.as_slice())),
         estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "init",
-            seed,
-            training_steps: 0,
-            trainer_version: "test",
-        },
+        provenance: provenance("test", "init", seed),
     };
     let bytes = policy_file::encode(&mlp, &meta).unwrap();
     (mlp, bytes)
@@ -76,13 +69,7 @@ pub fn recurrent_policy_bytes(net: &RecurrentNet<f32>) -> Vec<u8> {
         head: Head::QValues,
         action_bounds: None,
         estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "drqn",
-            seed: 0,
-            training_steps: 0,
-            trainer_version: "test",
-        },
+        provenance: provenance("test", "drqn", 0),
     };
     policy_file::encode_recurrent(net, &meta).unwrap()
 }
@@ -110,4 +97,19 @@ pub fn test_phases(k: usize, n: usize, seed: u64) -> Vec<f32> {
         p.push(r.random_range(-50.0f32..50.0));
     }
     p
+}
+
+/// The provenance of a test policy: untrained, made by this test suite.
+pub fn provenance(
+    environment: &'static str,
+    algorithm: &'static str,
+    seed: u64,
+) -> Provenance<'static> {
+    Provenance {
+        environment,
+        algorithm,
+        seed,
+        training_steps: 0,
+        trainer_version: "test",
+    }
 }

@@ -2,9 +2,7 @@
 //! step-by-step GRU policy matches the trainer's sequence forward pass at every step, with
 //! identical greedy actions.
 
-mod common;
-
-use common::*;
+use crate::support::*;
 use phaserl::export::Activation;
 use phaserl::runtime::{Action, Error, Policy, RecurrentState, Workspace};
 use phaserl::trainer::nn::{Par, RecurrentNet};

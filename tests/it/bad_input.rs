@@ -2,9 +2,7 @@
 //! returns errors (or a policy, for a mutation that happens to be valid), and the policies
 //! answer NaN, infinite and huge observations and phases with values or typed errors.
 
-mod common;
-
-use common::*;
+use crate::support::*;
 use phaserl::export::{Head, Variant, WeightEncoding};
 use phaserl::runtime::{Error, Policy, RecurrentState, Workspace};
 use proptest::prelude::*;
@@ -105,7 +103,7 @@ fn exercise(bytes: &[u8]) -> bool {
     let mut state = RecurrentState::<64>::new();
     match Policy::load(bytes, &ws) {
         Ok(p) => {
-            let obs = vec![0.5f32; p.network().observation_dim()];
+            let obs = vec![0.5f32; p.observation_dim()];
             let _ = p.act(&mut ws, &obs, 1.0);
             let _ = p.step(&mut ws, &mut state, &obs, 1.0);
             let _ = p.step(&mut ws, &mut state, &obs, 2.0);
@@ -317,7 +315,7 @@ fn a_version_2_file_loads() {
     let v2 = with_crc(v2);
     let ws = Workspace::<64>::new();
     let p = Policy::load(&v2, &ws).unwrap();
-    assert_eq!(p.network().file().version(), 2);
+    assert_eq!(p.file().version(), 2);
     let q = Policy::load(v3, &ws).unwrap();
     let obs = [0.25f32, -1.0, 0.5, 2.0, 0.0, 1.0];
     let (mut a, mut b) = (Workspace::<64>::new(), Workspace::<64>::new());

@@ -1,9 +1,12 @@
 //! The policy file format: round trips and every kind of rejection.
 
 use phaserl_export::{
-    Activation, DenseSpec, Error, F32s, GruSpec, Head, Header, LayerLayout, LayerSpec, Layout,
-    PolicyFile, Provenance, Variant, encode, encode_to_vec, encoded_len,
+    Activation, DenseSpec, Error, F32s, GruSpec, Head, Header, LayerSpec, PolicyFile, Variant,
+    encode, encode_to_vec, encoded_len,
 };
+
+use crate::support::provenance;
+use phaserl_export::layout::{LayerLayout, Layout};
 
 fn header(variant: Variant, head: Head, norm: bool) -> Header<'static> {
     let extra = variant.extra_inputs() as u32;
@@ -29,13 +32,7 @@ fn header(variant: Variant, head: Head, norm: bool) -> Header<'static> {
         observation_norm: norm,
         layers,
         estimator: None,
-        provenance: Provenance {
-            environment: "test",
-            algorithm: "none",
-            seed: 7,
-            training_steps: 11,
-            trainer_version: "0",
-        },
+        provenance: provenance(),
     }
 }
 
