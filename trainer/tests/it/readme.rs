@@ -2,7 +2,8 @@
 //! `phaserl init`, `inspect`, `act`, `export` or `footprint` (at the line's start, or after a
 //! `printf ... |` that feeds it) is run by `sh` (comments and quoting as a user's shell sees
 //! them) in a fresh folder, in order, and must exit 0. The training, evaluation, plotting and
-//! sweep lines take minutes and are run by other tests.
+//! sweep lines take minutes and are run by other tests. The guides in `docs/` are run, and every
+//! link between the documents checked, by `docs.rs`.
 
 use std::process::Command;
 
