@@ -6,8 +6,8 @@
 
 use phaserl::export::{Activation, Head, Provenance, Variant};
 use phaserl::runtime::{Action, Policy, Workspace};
+use phaserl::trainer::files::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use phaserl::trainer::nn::{Mlp, MlpCache, Par};
-use phaserl::trainer::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 

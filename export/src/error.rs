@@ -78,6 +78,15 @@ pub enum Error {
         /// Bytes the buffer has.
         got: usize,
     },
+    /// A phase function's number of control points `k` is outside 4 to 64.
+    #[error("a phase function needs between 4 and 64 control points, not {0}")]
+    ControlPoints(usize),
+    /// A number of control points was given for a variant that has none (only `phase` does).
+    #[error("k (control points) is for the phase variant")]
+    ControlPointsNotPhase,
+    /// A variant name that is none of `np`, `ip`, `ip-sincos` and `phase`.
+    #[error("unknown variant: np, ip, ip-sincos or phase")]
+    UnknownVariant,
 }
 
 /// This crate's result type.

@@ -1,8 +1,10 @@
 //! What a policy file says about the network, decoded with postcard without an allocator.
 
+use core::str::FromStr;
+
 use serde::{Deserialize, Serialize};
 
-use crate::{MAX_CONTROL_POINTS, MAX_LAYERS};
+use crate::{Error, MAX_CONTROL_POINTS, MAX_LAYERS, MIN_CONTROL_POINTS};
 
 /// How the phase reaches the network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,6 +45,28 @@ pub enum Interpolation {
 pub const MAX_TABLE_SAMPLES: u16 = 1024;
 
 impl Variant {
+    /// `phase` with `k` control points: the one place where `k`'s range, 4 to 64, is checked.
+    pub fn functioned(k: usize) -> crate::Result<Self> {
+        match u16::try_from(k) {
+            Ok(control_points)
+                if (MIN_CONTROL_POINTS..=MAX_CONTROL_POINTS).contains(&control_points) =>
+            {
+                Ok(Variant::Functioned { control_points })
+            }
+            _ => Err(Error::ControlPoints(k)),
+        }
+    }
+
+    /// This variant with `k` control points, when `k` is given: a `phase` variant takes any
+    /// `k` in range; the others have no control points and refuse one.
+    pub fn with_control_points(self, k: Option<usize>) -> crate::Result<Self> {
+        match (self, k) {
+            (_, None) => Ok(self),
+            (Variant::Functioned { .. }, Some(k)) => Variant::functioned(k),
+            (_, Some(_)) => Err(Error::ControlPointsNotPhase),
+        }
+    }
+
     /// Weight sets stored per layer: `k` for `phase`, one otherwise.
     pub fn control_points(&self) -> usize {
         match *self {
@@ -81,10 +105,8 @@ impl Variant {
     }
 
     pub(crate) fn validate(&self) -> crate::Result<()> {
-        if let Variant::Functioned { control_points } = *self
-            && !(4..=MAX_CONTROL_POINTS).contains(&control_points)
-        {
-            return Err(crate::Error::Shape("control points must be in 4..=64"));
+        if let Variant::Functioned { control_points } = *self {
+            Variant::functioned(usize::from(control_points))?;
         }
         if let Variant::Table { samples, .. } = *self
             && !(2..=MAX_TABLE_SAMPLES).contains(&samples)
@@ -92,6 +114,22 @@ impl Variant {
             return Err(crate::Error::Shape("table samples must be in 2..=1024"));
         }
         Ok(())
+    }
+}
+
+/// The names the command line, a run's `config.toml` and Python use: `np`, `ip`, `ip-sincos`
+/// and `phase` (with 4 control points; [`Variant::with_control_points`] sets another `k`).
+impl FromStr for Variant {
+    type Err = Error;
+
+    fn from_str(name: &str) -> crate::Result<Self> {
+        match name {
+            "np" => Ok(Variant::NoPhase),
+            "ip" => Ok(Variant::InputPhase),
+            "ip-sincos" => Ok(Variant::InputSinCos),
+            "phase" => Variant::functioned(usize::from(MIN_CONTROL_POINTS)),
+            _ => Err(Error::UnknownVariant),
+        }
     }
 }
 

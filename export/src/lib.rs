@@ -37,5 +37,7 @@ pub const CHECKSUM_LEN: usize = 4;
 pub const MAX_LAYERS: usize = 16;
 /// Most control points a phase-functioned network may have.
 pub const MAX_CONTROL_POINTS: u16 = 64;
+/// Fewest control points a phase-functioned network may have: the spline blends four.
+pub const MIN_CONTROL_POINTS: u16 = 4;
 /// Most bytes a header may take (the strings in the provenance are the only unbounded part).
 pub const MAX_HEADER_LEN: u32 = 4096;

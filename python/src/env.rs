@@ -2,7 +2,7 @@
 //! wraps as Gymnasium environments.
 
 use numpy::PyArray1;
-use phaserl_trainer::envs::{Action, ActionSpace, Environment};
+use phaserl_trainer::envs::{Action, ActionSpace, Environment, NamedSetting};
 use phaserl_trainer::experiments::run::EnvSpec;
 use pyo3::prelude::*;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -41,7 +41,7 @@ impl GridWorld {
     ) -> PyResult<Self> {
         let spec = match kind {
             "freeway" => EnvSpec::Freeway {
-                setting: setting.to_owned(),
+                setting: NamedSetting::parse(setting).map_err(errors::trainer)?,
             },
             "wind" => EnvSpec::Wind { p_wind, directions },
             other => {

@@ -53,6 +53,7 @@ pub fn trainer(e: phaserl_trainer::Error) -> PyErr {
         E::File { .. } | E::Export(_) => PolicyFileError::new_err(e.to_string()),
         E::Io { .. } => PyOSError::new_err(e.to_string()),
         E::Usage(m) | E::Mismatch(m) => PyValueError::new_err(m),
+        E::RunExists { .. } => PyValueError::new_err(format!("{e}: pass force=True to replace it")),
         _ => TrainingError::new_err(e.to_string()),
     }
 }

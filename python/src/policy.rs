@@ -153,7 +153,7 @@ impl Policy {
         } else if let Ok(b) = source.cast::<PyByteArray>() {
             b.to_vec()
         } else if let Ok(path) = source.extract::<PathBuf>() {
-            phaserl_trainer::policy_file::read_policy(&path).map_err(errors::trainer)?
+            phaserl_trainer::files::policy_file::read_policy(&path).map_err(errors::trainer)?
         } else {
             return Err(PyTypeError::new_err(
                 "Policy.load takes a path (str or os.PathLike) or the file's bytes",
@@ -167,7 +167,7 @@ impl Policy {
     /// Everything in the file, as `phaserl inspect --json` prints it.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let json =
-            phaserl_trainer::describe::json(self.loaded.borrow_owner()).map_err(errors::trainer)?;
+            phaserl_trainer::files::describe::json(self.loaded.borrow_owner()).map_err(errors::trainer)?;
         py.import("json")?.call_method1("loads", (json,))
     }
 
@@ -409,7 +409,7 @@ impl Policy {
 /// `difference` (what differs there, in words, or None).
 #[pyfunction]
 pub fn replay<'py>(py: Python<'py>, log: PathBuf, policy: &Policy) -> PyResult<Bound<'py, PyDict>> {
-    let bytes = phaserl_trainer::policy_file::read_log(&log).map_err(errors::trainer)?;
+    let bytes = phaserl_trainer::files::policy_file::read_log(&log).map_err(errors::trainer)?;
     let parsed = phaserl_export::log::Log::parse(&bytes).map_err(|source| {
         errors::trainer(phaserl_trainer::Error::File {
             path: log.display().to_string(),
@@ -434,7 +434,7 @@ pub fn replay<'py>(py: Python<'py>, log: PathBuf, policy: &Policy) -> PyResult<B
         "difference",
         r.mismatch
             .as_ref()
-            .map(|m| phaserl_trainer::replay_log::difference_text(&m.difference)),
+            .map(|m| phaserl_trainer::files::replay_log::difference_text(&m.difference)),
     )?;
     Ok(out)
 }

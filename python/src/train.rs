@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::rc::Rc;
 
 use numpy::{PyArray1, PyReadonlyArray1};
+use phaserl_export::Variant;
 use phaserl_trainer::algos::EpisodeRecord;
 use phaserl_trainer::algos::actor_critic::{ActorCriticConfig, Learner};
 use phaserl_trainer::algos::ddpg::CriticAction;
@@ -256,7 +257,7 @@ pub struct Run {
     name: String,
     algo: String,
     variant: String,
-    k: Option<u16>,
+    k: Option<usize>,
     steps: u64,
     seed: u64,
     out: Option<PathBuf>,
@@ -288,7 +289,10 @@ pub fn train<'py>(
         threads,
     } = run;
     let (name, algo, variant) = (name.as_str(), algo.as_str(), variant.as_str());
-    let variant = custom::variant_named(variant, k).map_err(errors::trainer)?;
+    let variant = variant
+        .parse::<Variant>()
+        .and_then(|v| v.with_control_points(k))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let learning = match algo {
         "dqn" => Learning::Dqn(dqn_config(&hyper)?),
         "ddpg" => Learning::ActorCritic(actor_critic_config(Learner::Ddpg, &hyper)?),

@@ -11,7 +11,7 @@
 //! The trainer mixes its batched layers with these same coefficients: this module is the only
 //! place the spline exists.
 
-use phaserl_export::{Interpolation, MAX_CONTROL_POINTS, MAX_TABLE_SAMPLES, Variant};
+use phaserl_export::{Interpolation, MAX_TABLE_SAMPLES, Variant};
 
 use crate::{Error, Result};
 
@@ -52,10 +52,8 @@ pub(crate) fn catmull_rom(w: f32) -> [f32; 4] {
 impl PhaseFunction {
     /// A spline over `control_points` sets (4 to 64).
     pub fn new(control_points: usize) -> Result<Self> {
-        match u16::try_from(control_points) {
-            Ok(k) if (4..=MAX_CONTROL_POINTS).contains(&k) => {
-                Ok(PhaseFunction { control_points: k })
-            }
+        match Variant::functioned(control_points) {
+            Ok(Variant::Functioned { control_points }) => Ok(PhaseFunction { control_points }),
             _ => Err(Error::ControlPoints(control_points)),
         }
     }

@@ -24,7 +24,7 @@ fn seeds() -> &'static Vec<Vec<u8>> {
             random_policy(Variant::InputSinCos, &[4, 7, 2], Head::Actor, true, 2).1,
             random_policy(Variant::NoPhase, &[3, 2], Head::QValues, false, 3).1,
             recurrent_policy(),
-            phaserl_trainer::phase_table::tabulate(
+            phaserl_trainer::files::phase_table::tabulate(
                 &random_policy(
                     Variant::Functioned { control_points: 4 },
                     &[5, 6, 2],
@@ -38,9 +38,9 @@ fn seeds() -> &'static Vec<Vec<u8>> {
             )
             .unwrap(),
             // Version 4: f16 and i8 weights, so mutations reach the encoded arrays and scales.
-            phaserl_trainer::policy_file::reencode(&recurrent_policy(), WeightEncoding::F16)
+            phaserl_trainer::files::policy_file::reencode(&recurrent_policy(), WeightEncoding::F16)
                 .unwrap(),
-            phaserl_trainer::policy_file::reencode(
+            phaserl_trainer::files::policy_file::reencode(
                 &random_policy(
                     Variant::Functioned { control_points: 4 },
                     &[5, 9, 2],

@@ -6,7 +6,7 @@ use std::f32::consts::{PI, TAU};
 
 use phaserl_export::{EstimatorSpec, Head, PolicyFile, Variant};
 use phaserl_runtime::{Error, PhaseEstimator, Policy};
-use phaserl_trainer::policy_file::{self, PolicyMeta};
+use phaserl_trainer::files::policy_file::{self, PolicyMeta};
 
 const SPEC: EstimatorSpec = EstimatorSpec {
     height_index: 0,

@@ -7,8 +7,8 @@ use std::f32::consts::TAU;
 use phaserl_export::PolicyFile;
 use phaserl_export::{Activation, Head, Interpolation, Variant};
 use phaserl_runtime::{Policy, RecurrentState, Workspace};
+use phaserl_trainer::files::phase_table::tabulate;
 use phaserl_trainer::nn::RecurrentNet;
-use phaserl_trainer::phase_table::tabulate;
 
 fn outputs(bytes: &[u8], obs: &[f32], phase: f32) -> Vec<f32> {
     let p = Policy::from_bytes(bytes).unwrap();

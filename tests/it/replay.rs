@@ -10,10 +10,11 @@ use phaserl_export::{Head, Variant};
 use phaserl_export::log::Log;
 use phaserl_runtime::replay::Difference;
 use phaserl_runtime::{Policy, RecurrentState, Workspace, replay};
+use phaserl_trainer::envs::NamedSetting;
 use phaserl_trainer::experiments::eval::evaluate_recorded;
 use phaserl_trainer::experiments::run::EnvSpec;
+use phaserl_trainer::files::replay_log::Recorder;
 use phaserl_trainer::nn::RecurrentNet;
-use phaserl_trainer::replay_log::Recorder;
 use rand::RngExt;
 
 fn replay_bytes(
@@ -41,7 +42,7 @@ fn record_episodes(env: &EnvSpec, policy: &[u8], frames: usize, episodes: usize)
 /// Phase-DRQN-shaped policy on Wind, and a phase actor on a synthetic sequence.
 fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
     let freeway = EnvSpec::Freeway {
-        setting: "8:8,pi:0".into(),
+        setting: NamedSetting::parse("8:8,pi:0").unwrap(),
     };
     let (_, q) = crate::support::random_policy(
         Variant::Functioned { control_points: 4 },
@@ -83,7 +84,7 @@ fn kinds() -> Vec<(&'static str, Vec<u8>, Vec<u8>)> {
 /// A Hopper-shaped phase actor whose phase comes from its estimator (height in entry 0,
 /// vertical velocity in entry 5).
 fn estimator_actor() -> Vec<u8> {
-    use phaserl_trainer::policy_file::{PolicyMeta, encode};
+    use phaserl_trainer::files::policy_file::{PolicyMeta, encode};
     let (mlp, _) = crate::support::random_policy(
         Variant::Functioned { control_points: 4 },
         &[11, 64, 64, 3],

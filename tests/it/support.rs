@@ -1,8 +1,8 @@
 //! Random networks, exported through the trainer, for the cross-crate tests.
 
 use phaserl::export::{Activation, Head, Provenance, Variant};
+use phaserl::trainer::files::policy_file::{self, PolicyMeta};
 use phaserl::trainer::nn::{Mlp, ObsNorm, RecurrentNet};
-use phaserl::trainer::policy_file::{self, PolicyMeta};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 

@@ -68,6 +68,26 @@ pub enum Error {
         /// What the plotting library said.
         what: String,
     },
+    /// A run folder that already holds another run's files, and was neither resumed nor
+    /// replaced.
+    #[error("{path} already holds a run ({files})")]
+    RunExists {
+        /// The folder.
+        path: String,
+        /// The files in it, comma-separated.
+        files: String,
+    },
+    /// A locomotion run whose networks read the self-generated phase, with nothing to make its
+    /// phase estimator from.
+    #[error(
+        "the {variant} variant reads the self-generated phase, and the run has no phase \
+         estimator: it needs the estimator's thresholds, a trained np agent to derive them from, \
+         or the fine-tuning protocol"
+    )]
+    NoEstimator {
+        /// The variant.
+        variant: &'static str,
+    },
     /// A progress bar's template did not parse (a bug, not a user's mistake).
     #[error("progress bar: {0}")]
     Template(String),

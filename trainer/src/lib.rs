@@ -5,17 +5,12 @@
 //! runtime, so what it reports is what a device computes.
 
 pub mod algos;
-pub mod checkpoint;
 #[cfg(feature = "cli")]
 pub mod cli;
-pub mod describe;
 pub mod envs;
 mod error;
 pub mod experiments;
-pub mod footprint;
+pub mod files;
 pub mod nn;
-pub mod phase_table;
-pub mod policy_file;
-pub mod replay_log;
 
 pub use error::{Error, Result};

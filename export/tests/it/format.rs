@@ -201,7 +201,7 @@ fn inconsistent_headers_are_refused_when_writing() {
         Head::QValues,
         false,
     );
-    assert!(matches!(encode_to_vec(&h, &[]), Err(Error::Shape(_))));
+    assert_eq!(encode_to_vec(&h, &[]), Err(Error::ControlPoints(3)));
     let h = header(Variant::NoPhase, Head::QValues, false);
     let mut p = payload(&h);
     p.pop();
@@ -281,5 +281,44 @@ fn estimator_thresholds_need_a_finite_difference() {
             high,
         });
         assert_eq!(encode_to_vec(&h, &p).is_ok(), ok, "{low} .. {high}");
+    }
+}
+
+/// A variant's name parses back to it, `k` is checked in one place (4 to 64, only for
+/// `phase`), and anything else is refused with its own error.
+#[test]
+fn variants_parse_by_name_and_check_their_control_points() {
+    for v in [Variant::NoPhase, Variant::InputPhase, Variant::InputSinCos] {
+        assert_eq!(v.name().parse::<Variant>(), Ok(v));
+        assert_eq!(v.with_control_points(None), Ok(v));
+        assert_eq!(
+            v.with_control_points(Some(8)),
+            Err(Error::ControlPointsNotPhase)
+        );
+    }
+    let phase: Variant = "phase".parse().unwrap();
+    assert_eq!(phase, Variant::Functioned { control_points: 4 });
+    for k in [4, 5, 64] {
+        assert_eq!(
+            phase.with_control_points(Some(k)),
+            Ok(Variant::Functioned {
+                control_points: k as u16
+            })
+        );
+    }
+    // 65,539 would wrap to 3 as a u16: it is refused as itself.
+    for k in [0, 3, 65, 65_539] {
+        assert_eq!(
+            phase.with_control_points(Some(k)),
+            Err(Error::ControlPoints(k))
+        );
+        assert_eq!(Variant::functioned(k), Err(Error::ControlPoints(k)));
+    }
+    for bad in ["", "Phase", "phase-table-nearest", "pf"] {
+        assert_eq!(
+            bad.parse::<Variant>(),
+            Err(Error::UnknownVariant),
+            "{bad:?}"
+        );
     }
 }

@@ -14,8 +14,8 @@ use crate::algos::ddpg::{Ddpg, DdpgConfig};
 use crate::algos::noise::{Exploration, Noise};
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment, checked};
+use crate::files::policy_file::{self, PolicyMeta};
 use crate::nn::{MlpCache, Par, pair};
-use crate::policy_file::{self, PolicyMeta};
 use crate::{Error, Result};
 
 /// Which learner.

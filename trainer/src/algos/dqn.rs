@@ -14,8 +14,8 @@ use crate::Result;
 use crate::algos::EpisodeRecord;
 use crate::algos::replay::{Batch, ReplayBuffer, Transition};
 use crate::envs::{ActionSpace, Environment, checked};
+use crate::files::policy_file::{self, PolicyMeta};
 use crate::nn::{Adam, Mlp, MlpCache, Par};
-use crate::policy_file::{self, PolicyMeta};
 
 /// DQN's hyperparameters. The defaults are the ones every table in `results/` uses, identical
 /// for every variant. The paper fixes the network (8-8 ReLU, linear output), Adam at 1e-4, the

@@ -22,8 +22,8 @@ use serde::{Deserialize, Serialize};
 use crate::Result;
 use crate::algos::dqn::{DqnConfig, QAgent};
 use crate::algos::replay::{ReplayBuffer, SequenceBatch};
+use crate::files::policy_file::{self, PolicyMeta};
 use crate::nn::{Adam, Par, RecurrentCache, RecurrentNet};
-use crate::policy_file::{self, PolicyMeta};
 
 /// How DRQN cuts its training sequences.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

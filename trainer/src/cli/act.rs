@@ -6,7 +6,7 @@ use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
 use serde::Serialize;
 
 use crate::cli::output::check_output;
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct ActArgs {
@@ -116,7 +116,9 @@ pub(super) fn act(a: ActArgs) -> Result<()> {
     }
     let mut state = vec![0.0f32; policy.state_len()];
     let mut log = match &a.record {
-        Some(_) => Some(crate::replay_log::Recorder::new(&policy, "sequence", 0)?),
+        Some(_) => Some(crate::files::replay_log::Recorder::new(
+            &policy, "sequence", 0,
+        )?),
         None => None,
     };
     for (t, (o, &p)) in obs.iter().zip(&phases).enumerate() {

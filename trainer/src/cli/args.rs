@@ -2,7 +2,7 @@
 //! the head, activations, the learner and protocol, and the estimator's parameters.
 
 use clap::ValueEnum;
-use phaserl_export::{Activation, Variant};
+use phaserl_export::{Activation, MIN_CONTROL_POINTS, Variant};
 
 use crate::{Error, Result};
 
@@ -39,24 +39,24 @@ impl From<ActivationArg> for Activation {
     }
 }
 
-/// The phase variant a command-line choice and `k` stand for.
+impl From<VariantArg> for Variant {
+    fn from(v: VariantArg) -> Self {
+        match v {
+            VariantArg::Np => Variant::NoPhase,
+            VariantArg::Ip => Variant::InputPhase,
+            VariantArg::IpSincos => Variant::InputSinCos,
+            VariantArg::Phase => Variant::Functioned {
+                control_points: MIN_CONTROL_POINTS,
+            },
+        }
+    }
+}
+
+/// The phase variant `--variant` and `--k` stand for (the variant checks `k`).
 pub(super) fn variant_of(v: VariantArg, k: Option<usize>) -> Result<Variant> {
-    let name = match v {
-        VariantArg::Np => "np",
-        VariantArg::Ip => "ip",
-        VariantArg::IpSincos => "ip-sincos",
-        VariantArg::Phase => "phase",
-    };
-    let k = k
-        .map(|k| {
-            u16::try_from(k).map_err(|_| {
-                Error::Usage(format!(
-                    "k (control points) must be between 4 and 64, not {k}"
-                ))
-            })
-        })
-        .transpose()?;
-    crate::experiments::custom::variant_named(name, k)
+    Variant::from(v)
+        .with_control_points(k)
+        .map_err(|e| Error::Usage(format!("--k: {e}")))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -151,9 +151,10 @@ impl EnvArgs {
         }
         Ok(match self.env {
             EnvArg::Freeway => {
-                let setting = self.setting.clone().unwrap_or_else(|| "8:8,pi:0".into());
-                crate::envs::FreewaySetting::parse(&setting)?;
-                EnvSpec::Freeway { setting }
+                let setting = self.setting.as_deref().unwrap_or("8:8,pi:0");
+                EnvSpec::Freeway {
+                    setting: crate::envs::NamedSetting::parse(setting)?,
+                }
             }
             EnvArg::Wind => EnvSpec::Wind {
                 p_wind: self.p_wind.unwrap_or(0.6),

@@ -130,7 +130,7 @@ impl RunConfig {
 
     /// Writes the file to `dir/config.toml`, atomically.
     pub(super) fn write(&self, dir: &Path) -> Result<()> {
-        crate::policy_file::write_atomic(&dir.join("config.toml"), self.text.as_bytes())
+        crate::files::policy_file::write_atomic(&dir.join("config.toml"), self.text.as_bytes())
     }
 }
 

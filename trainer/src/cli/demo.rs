@@ -20,10 +20,10 @@ pub(super) struct DemoArgs {
 }
 
 pub(super) fn demo(a: DemoArgs) -> Result<()> {
+    use crate::experiments::grid_tables::evaluate_policy;
     use crate::experiments::run::{self, EnvSpec, RunSpec};
-    use crate::experiments::tables::evaluate_policy;
     let env = EnvSpec::Freeway {
-        setting: "8:8,pi:0".into(),
+        setting: crate::envs::NamedSetting::parse("8:8,pi:0")?,
     };
     outln!(
         "Freeway On-Ramp R 8:8,pi:0: training DQN for {} steps per variant (seed {}), then 1000 greedy episodes from (5, 0) through the runtime",

@@ -6,7 +6,7 @@ use phaserl_runtime::Policy;
 
 use crate::cli::args::EnvArgs;
 use crate::cli::output::check_output;
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct EvalArgs {
@@ -71,7 +71,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     let mut env = spec.build(start, a.seed, frames)?;
     let mut log = match (&a.record, &policy) {
         (Some(_), Some(p)) => {
-            let recorder = crate::replay_log::Recorder::new(p, &spec.name(), a.seed)?;
+            let recorder = crate::files::replay_log::Recorder::new(p, &spec.name(), a.seed)?;
             let limit = a
                 .record_steps
                 .map_or(usize::MAX, |n| usize::try_from(n).unwrap_or(usize::MAX));
@@ -102,7 +102,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         .policy
         .as_ref()
         .map_or("random".to_owned(), |p| p.display().to_string());
-    let record = crate::experiments::tables::EvalRecord::new(&name, &spec, &stats);
+    let record = crate::experiments::grid_tables::EvalRecord::new(&name, &spec, &stats);
     let line = serde_json::to_string(&record)?;
     if let Some(out) = &a.out {
         policy_file::write_atomic(out, line.as_bytes())?;

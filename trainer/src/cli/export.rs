@@ -6,7 +6,7 @@ use clap::ValueEnum;
 use phaserl_export::PolicyFile;
 
 use crate::cli::output::check_output;
-use crate::{Result, policy_file};
+use crate::{Result, files::policy_file};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum InterpArg {
@@ -54,7 +54,7 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
         InterpArg::Linear => Interpolation::Linear,
     };
     if let Some(samples) = a.table {
-        bytes = crate::phase_table::tabulate(&bytes, samples, interpolation)?;
+        bytes = crate::files::phase_table::tabulate(&bytes, samples, interpolation)?;
     }
     if let Some(w) = a.weights {
         let encoding = match w {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::{Result, policy_file};
+use crate::{Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct FootprintArgs {
@@ -15,7 +15,7 @@ pub(super) struct FootprintArgs {
 
 pub(super) fn footprint(a: FootprintArgs) -> Result<()> {
     let bytes = policy_file::read_policy(&a.policy)?;
-    let f = crate::footprint::of(&bytes)?;
+    let f = crate::files::footprint::of(&bytes)?;
     if a.json {
         outln!("{}", serde_json::to_string(&f)?);
         return Ok(());

@@ -7,9 +7,9 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 
 use crate::cli::args::{ActivationArg, HeadArg, VariantArg, parse_estimator, variant_of};
+use crate::files::policy_file::{PolicyMeta, TRAINER_VERSION};
 use crate::nn::{Mlp, RecurrentNet};
-use crate::policy_file::{PolicyMeta, TRAINER_VERSION};
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct InitArgs {

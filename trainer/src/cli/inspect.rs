@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use phaserl_export::{PolicyFile, Variant};
 
-use crate::{Result, policy_file};
+use crate::{Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct InspectArgs {
@@ -54,7 +54,7 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
         );
         outln!(
             "  head {}, observation {} values{}",
-            crate::describe::head_name(h.head),
+            crate::files::describe::head_name(h.head),
             h.observation_dim,
             if h.observation_norm {
                 " (normalised)"
@@ -66,7 +66,7 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
             .chain(
                 h.layers
                     .iter()
-                    .map(|l| format!("{} {}", l.outputs(), crate::describe::layer_name(l))),
+                    .map(|l| format!("{} {}", l.outputs(), crate::files::describe::layer_name(l))),
             )
             .collect();
         outln!("  layers {}", widths.join(" -> "));
@@ -96,6 +96,6 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
         );
         return Ok(());
     }
-    outln!("{}", crate::describe::json(&bytes)?);
+    outln!("{}", crate::files::describe::json(&bytes)?);
     Ok(())
 }

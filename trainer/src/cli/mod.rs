@@ -121,7 +121,7 @@ where
             return Ok(());
         }
     };
-    match cli.command {
+    let done = match cli.command {
         Command::Init(a) => init(a),
         Command::Inspect(a) => inspect(a),
         Command::Act(a) => act(a),
@@ -135,7 +135,22 @@ where
         Command::Rollout(a) => rollout(a),
         Command::Export(a) => export(a),
         Command::Plot(a) => plot(a),
-    }
+    };
+    done.map_err(in_flag_words)
+}
+
+/// The library's errors speak of runs and policies; where one has a command-line remedy, the
+/// command line adds it, in its flags.
+fn in_flag_words(e: Error) -> Error {
+    let remedy = match &e {
+        Error::RunExists { .. } => "add --resume to continue it, or --force to replace it",
+        Error::NoEstimator { .. } => {
+            "give --estimator H,V,N,LOW,HIGH or --estimator-from NP_POLICY.phrl (a trained np \
+             agent), or use --protocol ft"
+        }
+        _ => return e,
+    };
+    Error::Usage(format!("{e}: {remedy}"))
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use phaserl_runtime::{Policy, SliceWorkspace};
 
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 #[derive(clap::Args, Debug)]
 pub(super) struct ReplayArgs {
@@ -38,7 +38,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         None => (None, None),
         Some(m) => (
             Some(m.step),
-            Some(crate::replay_log::difference_text(&m.difference)),
+            Some(crate::files::replay_log::difference_text(&m.difference)),
         ),
     };
     if a.json {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::ValueEnum;
 
 use crate::cli::args::AlgoArg;
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum TableArg {
@@ -66,10 +66,10 @@ pub(super) struct ReproduceArgs {
 }
 
 pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
-    use crate::experiments::{plot, tables};
+    use crate::experiments::{grid_tables, plot};
     let table = match a.table {
-        TableArg::Table1 => tables::Table::One,
-        TableArg::Table2 => tables::Table::Two,
+        TableArg::Table1 => grid_tables::Table::One,
+        TableArg::Table2 => grid_tables::Table::Two,
         TableArg::Table3 => return reproduce_table3(a),
         TableArg::FtStudy => return reproduce_ft_study(a),
     };
@@ -77,17 +77,17 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         return Err(Error::Usage("--short-steps is table3's".into()));
     }
     let mut size = if a.quick {
-        tables::SweepSize::QUICK
+        grid_tables::SweepSize::QUICK
     } else {
-        tables::SweepSize::FULL
+        grid_tables::SweepSize::FULL
     };
     if let Some(n) = a.seeds {
         (size.seeds, size.recurrent_seeds) = (n, n);
     }
-    let families: Vec<tables::Family> = match a.algo {
-        None => tables::Family::ALL.to_vec(),
-        Some(AlgoArg::Dqn) => vec![tables::Family::FeedForward],
-        Some(AlgoArg::Drqn) => vec![tables::Family::Recurrent],
+    let families: Vec<grid_tables::Family> = match a.algo {
+        None => grid_tables::Family::ALL.to_vec(),
+        Some(AlgoArg::Dqn) => vec![grid_tables::Family::FeedForward],
+        Some(AlgoArg::Drqn) => vec![grid_tables::Family::Recurrent],
         Some(AlgoArg::Ddpg | AlgoArg::Td3) => {
             return Err(Error::Usage(
                 "tables 1 and 2 are DQN's and DRQN's (--algo dqn or drqn)".into(),
@@ -107,7 +107,10 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     if a.plan {
         let exe = exe_name();
         for r in &runs {
-            outln!("{}", tables::command_line(&exe, &dir, r, size.episodes));
+            outln!(
+                "{}",
+                grid_tables::command_line(&exe, &dir, r, size.episodes)
+            );
         }
         return Ok(());
     }
@@ -115,10 +118,10 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     let done_before = done_count(&dir, runs.iter().map(|r| r.folder.as_path()));
     if a.collect.is_none() {
         let bar = runs_bar(runs.len(), done_before)?;
-        tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
+        grid_tables::execute_all(&dir, &runs, size.episodes, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
-    let finished = tables::collect(&dir, &runs)?;
+    let finished = grid_tables::collect(&dir, &runs)?;
     let results = results_dir(&a, &dir)?;
     let mut header = format!("Made by {}.", made_by(&a, &dir, start, done_before));
     let mut curves_md = String::from("\n## Learning curves\n\n");
@@ -126,15 +129,15 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         for &family in &families {
             // Feed-forward curves keep their original names; recurrent ones add `_drqn`.
             let (png, title) = match family {
-                tables::Family::FeedForward => {
+                grid_tables::Family::FeedForward => {
                     (format!("{}_row{row}.png", table.name()), env.name())
                 }
-                tables::Family::Recurrent => (
+                grid_tables::Family::Recurrent => (
                     format!("{}_row{row}_drqn.png", table.name()),
                     format!("{} (DRQN)", env.name()),
                 ),
             };
-            let per_variant: Vec<(String, Vec<Vec<f64>>)> = tables::VARIANTS
+            let per_variant: Vec<(String, Vec<Vec<f64>>)> = grid_tables::VARIANTS
                 .iter()
                 .map(|&v| {
                     let seeds = finished
@@ -142,7 +145,7 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
                         .filter(|f| {
                             f.planned.row == row
                                 && f.planned.spec.variant == v
-                                && tables::Family::of(&f.planned.spec) == family
+                                && grid_tables::Family::of(&f.planned.spec) == family
                         })
                         .map(|f| f.returns.clone())
                         .collect();
@@ -155,10 +158,12 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
     }
     curves_md.push_str("\n## Performance profiles\n\nPer family, the share of all runs (every row's, pooled) whose final return is above each threshold, per variant, with its 95% bootstrap band (Agarwal et al. 2021's score distributions).\n\n");
     for &family in &families {
-        let per_variant = tables::profile_runs(&finished, family);
+        let per_variant = grid_tables::profile_runs(&finished, family);
         let (png, what) = match family {
-            tables::Family::FeedForward => (format!("{}_profile.png", table.name()), "DQN"),
-            tables::Family::Recurrent => (format!("{}_profile_drqn.png", table.name()), "DRQN"),
+            grid_tables::Family::FeedForward => (format!("{}_profile.png", table.name()), "DQN"),
+            grid_tables::Family::Recurrent => {
+                (format!("{}_profile_drqn.png", table.name()), "DRQN")
+            }
         };
         plot::performance_profiles(
             &results.join(&png),
@@ -172,7 +177,7 @@ pub(super) fn reproduce(a: ReproduceArgs) -> Result<()> {
         curves_md.push_str(&format!("![{png}]({png})\n"));
     }
     header.push_str(&format!(" The curves show the mean return over the previous {} training episodes (random start cells): the interquartile mean across seeds and its 95% bootstrap band over seeds.", plot::WINDOW));
-    let md = tables::markdown(table, &finished, size, &header)? + &curves_md;
+    let md = grid_tables::markdown(table, &finished, size, &header)? + &curves_md;
     let path = results.join(format!("{}.md", table.name()));
     policy_file::write_atomic(&path, md.as_bytes())?;
     out!("{md}");
@@ -303,7 +308,7 @@ fn print_staged_plan(
 /// `reproduce table3`: the DDPG (or TD3) sweep on Hopper and Walker.
 fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
     use crate::algos::actor_critic::Learner;
-    use crate::experiments::table3::{self, Sweep};
+    use crate::experiments::locomotion_table::{self, Sweep};
     if a.lr.is_some() {
         return Err(Error::Usage(
             "--lr is DQN's; table3 keeps DDPG's own rates".into(),
@@ -357,12 +362,14 @@ fn reproduce_table3(a: ReproduceArgs) -> Result<()> {
         sweep.execute_all(&dir, &runs, workers(&a), |_| bar.inc(1))?;
         bar.finish();
     }
-    let finished = table3::collect(&dir, &runs)?;
+    let finished = locomotion_table::collect(&dir, &runs)?;
     let results = results_dir(&a, &dir)?;
     let command = made_by(&a, &dir, start, done_before);
-    let mut md = table3::markdown(&sweep, &runs, &finished, &command);
-    md.push_str(&table3::statistics_markdown(&sweep, &runs, &finished));
-    let pngs = table3::curves(&sweep, &runs, &finished, &results)?;
+    let mut md = locomotion_table::markdown(&sweep, &runs, &finished, &command);
+    md.push_str(&locomotion_table::statistics_markdown(
+        &sweep, &runs, &finished,
+    ));
+    let pngs = locomotion_table::curves(&sweep, &runs, &finished, &results)?;
     md.push_str("
 ## Learning curves
 

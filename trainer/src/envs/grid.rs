@@ -305,6 +305,56 @@ impl FreewaySetting {
     }
 }
 
+/// A Freeway setting as a run names it: the text it was written as (`8:8,pi:0`), which names
+/// the run and is what `config.toml` and the plan lines write back, and the values parsed from
+/// it, which build the environment. Made only by parsing, so it always holds a valid setting;
+/// it serializes as its text.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct NamedSetting {
+    text: String,
+    setting: FreewaySetting,
+}
+
+impl NamedSetting {
+    /// Parses `text` as [`FreewaySetting::parse`] does, keeping it.
+    pub fn parse(text: &str) -> Result<Self> {
+        Ok(NamedSetting {
+            setting: FreewaySetting::parse(text)?,
+            text: text.to_owned(),
+        })
+    }
+
+    /// The setting's values.
+    pub fn setting(&self) -> FreewaySetting {
+        self.setting
+    }
+
+    /// The text it was parsed from.
+    pub fn as_str(&self) -> &str {
+        &self.text
+    }
+}
+
+impl std::fmt::Display for NamedSetting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
+impl TryFrom<String> for NamedSetting {
+    type Error = Error;
+    fn try_from(text: String) -> Result<Self> {
+        NamedSetting::parse(&text)
+    }
+}
+
+impl From<NamedSetting> for String {
+    fn from(s: NamedSetting) -> String {
+        s.text
+    }
+}
+
 /// Freeway On-Ramp: goal `i` pays `A sin(omega_i / 4 * p + phi_i) + c` on arrival, where the
 /// phase `p = 2pi (t mod P) / P` is the time of day.
 #[derive(Debug, Clone, Serialize, Deserialize)]

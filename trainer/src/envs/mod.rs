@@ -7,7 +7,8 @@ mod mujoco;
 mod stack;
 
 pub use grid::{
-    EVAL_START, FlyingWithWind, FreewayOnRamp, FreewaySetting, GridConfig, Move, WindConfig,
+    EVAL_START, FlyingWithWind, FreewayOnRamp, FreewaySetting, GridConfig, Move, NamedSetting,
+    WindConfig,
 };
 #[cfg(feature = "mujoco")]
 pub use mujoco::{Body, ExactStep, Locomotion, MAX_STEPS};

@@ -28,7 +28,7 @@ use crate::experiments::locomotion::{
 };
 use crate::experiments::logs::EvalPoint;
 use crate::experiments::run::Checkpointing;
-use crate::policy_file::TRAINER_VERSION;
+use crate::files::policy_file::TRAINER_VERSION;
 use crate::{Error, Result};
 
 /// What a branch changes; `None` keeps the parent's.
@@ -63,13 +63,15 @@ impl Branch {
     /// file) one that is corrupted or that another run wrote, and one taken before a
     /// fine-tuning run's switch.
     pub fn open(dir: &Path, parent: LocomotionSpec) -> Result<Self> {
-        let (saved, checksum) =
-            crate::checkpoint::load_checked::<LocomotionCheckpoint>(dir, &parent.identity())?;
+        let (saved, checksum) = crate::files::checkpoint::load_checked::<LocomotionCheckpoint>(
+            dir,
+            &parent.identity(),
+        )?;
         if !saved.switched {
             return Err(Error::Mismatch(format!(
                 "{}: the parent's checkpoint is from before its fine-tuning switch; branch \
                  from its end",
-                crate::checkpoint::path(dir).display()
+                crate::files::checkpoint::path(dir).display()
             )));
         }
         Ok(Branch {

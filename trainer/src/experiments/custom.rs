@@ -10,15 +10,15 @@ use std::path::Path;
 
 use phaserl_export::{Head, Provenance, Variant};
 
+use crate::Result;
 use crate::algos::EpisodeRecord;
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
 use crate::algos::dqn::{DqnConfig, DqnTraining, QAgent};
 use crate::envs::Environment;
 use crate::experiments::logs::LiveLogs;
 use crate::experiments::run::{self, RunOutput};
+use crate::files::policy_file::{PolicyMeta, TRAINER_VERSION};
 use crate::nn::par_from_threads;
-use crate::policy_file::{PolicyMeta, TRAINER_VERSION};
-use crate::{Error, Result};
 
 /// The learner, with its hyperparameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,34 +106,5 @@ pub fn train<E: Environment + ?Sized>(
         episodes,
         policy,
         resumed_at: None,
-    })
-}
-
-/// The variant named `name` as on the command line (`np`, `ip`, `ip-sincos`, `phase`), with
-/// `control_points` for `phase` (default 4, at most the format's 64).
-pub fn variant_named(name: &str, control_points: Option<u16>) -> Result<Variant> {
-    if control_points.is_some() && name != "phase" {
-        return Err(Error::Usage(
-            "k (control points) is for the phase variant".into(),
-        ));
-    }
-    Ok(match name {
-        "np" => Variant::NoPhase,
-        "ip" => Variant::InputPhase,
-        "ip-sincos" => Variant::InputSinCos,
-        "phase" => {
-            let k = control_points.unwrap_or(4);
-            if !(4..=phaserl_export::MAX_CONTROL_POINTS).contains(&k) {
-                return Err(Error::Usage(format!(
-                    "k (control points) must be between 4 and 64, not {k}"
-                )));
-            }
-            Variant::Functioned { control_points: k }
-        }
-        other => {
-            return Err(Error::Usage(format!(
-                "unknown variant {other:?}: np, ip, ip-sincos or phase"
-            )));
-        }
     })
 }

@@ -7,7 +7,7 @@ use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::envs::{ActionSpace, Environment, checked};
-use crate::replay_log::Recorder;
+use crate::files::replay_log::Recorder;
 use crate::{Error, Result};
 
 /// A mean with the half-width of its 95% interval.

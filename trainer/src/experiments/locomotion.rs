@@ -23,9 +23,9 @@ use crate::envs::{Action, Body, Environment, Locomotion};
 use crate::experiments::eval::evaluate;
 use crate::experiments::logs::{self, EvalPoint, LiveLogs};
 use crate::experiments::run::{self, Checkpointing, next_multiple};
+use crate::files::policy_file;
+use crate::files::policy_file::TRAINER_VERSION;
 use crate::nn::{Par, par_from_threads};
-use crate::policy_file;
-use crate::policy_file::TRAINER_VERSION;
 use crate::{Error, Result};
 
 /// A training protocol of the paper's Table 3.
@@ -294,12 +294,8 @@ pub fn train(
             }
             None
         }
-        _ if spec.reads_phase() => Some(spec.estimator.ok_or_else(|| {
-            Error::Usage(format!(
-                "the {} variant reads the self-generated phase: give --estimator H,V,N,LOW,HIGH \
-                 or --estimator-from NP_POLICY.phrl (a trained np agent), or use --protocol ft",
-                spec.variant.name()
-            ))
+        _ if spec.reads_phase() => Some(spec.estimator.ok_or(Error::NoEstimator {
+            variant: spec.variant.name(),
         })?),
         _ => None,
     };
@@ -353,7 +349,7 @@ pub(super) fn train_with(
     let mut resumed_at = None;
     let mut state = match ck {
         Some(c) if c.resuming() => {
-            let mut saved: LocomotionCheckpoint = crate::checkpoint::load(c.dir, identity)?;
+            let mut saved: LocomotionCheckpoint = crate::files::checkpoint::load(c.dir, identity)?;
             env.load_state(&saved.env_state)?;
             saved.training.set_threads(par);
             resumed_at = Some(saved.training.steps_done());
@@ -414,7 +410,7 @@ pub(super) fn train_with(
         }
         if let Some(c) = ck.filter(|c| c.due(until, total)) {
             state.env_state = env.save_state()?;
-            crate::checkpoint::save(c.dir, identity, &state)?;
+            crate::files::checkpoint::save(c.dir, identity, &state)?;
         }
     }
     let policy = state

@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::algos::EpisodeRecord;
-use crate::policy_file;
+use crate::files::policy_file;
 use crate::{Error, Result};
 
 /// The header of a run's `log.csv`.

@@ -6,15 +6,15 @@ pub mod custom;
 pub mod eval;
 #[cfg(feature = "mujoco")]
 pub mod ft_study;
+pub mod grid_tables;
 #[cfg(feature = "mujoco")]
 pub mod locomotion;
+#[cfg(feature = "mujoco")]
+pub mod locomotion_table;
 pub mod logs;
 pub mod plot;
 pub mod run;
 pub mod stats;
-#[cfg(feature = "mujoco")]
-pub mod table3;
-pub mod tables;
 
 use std::path::Path;
 use std::sync::Mutex;

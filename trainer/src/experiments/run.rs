@@ -9,10 +9,10 @@ use crate::algos::EpisodeRecord;
 use crate::algos::dqn::{Dqn, DqnConfig, DqnTraining, QAgent};
 use crate::algos::drqn::{Drqn, SequenceConfig};
 use crate::envs::{
-    Environment, FlyingWithWind, FrameStack, FreewayOnRamp, FreewaySetting, GridConfig, WindConfig,
+    Environment, FlyingWithWind, FrameStack, FreewayOnRamp, GridConfig, NamedSetting, WindConfig,
 };
 use crate::experiments::logs::{LiveLogs, episodes_csv};
-use crate::policy_file::{self, PolicyMeta, TRAINER_VERSION};
+use crate::files::policy_file::{self, PolicyMeta, TRAINER_VERSION};
 use crate::{Error, Result};
 
 /// Observation values of one grid-world frame.
@@ -23,8 +23,8 @@ pub const GRID_FRAME: usize = 10;
 pub enum EnvSpec {
     /// Freeway On-Ramp with a reward setting such as `8:8,pi:0`.
     Freeway {
-        /// `omega1:omega2,phi1:phi2`.
-        setting: String,
+        /// `omega1:omega2,phi1:phi2`, parsed.
+        setting: NamedSetting,
     },
     /// Flying with Wind.
     Wind {
@@ -67,9 +67,7 @@ impl EnvSpec {
             ..GridConfig::default()
         };
         let env: Box<dyn Environment + Send> = match self {
-            EnvSpec::Freeway { setting } => {
-                Box::new(FreewayOnRamp::new(grid, FreewaySetting::parse(setting)?)?)
-            }
+            EnvSpec::Freeway { setting } => Box::new(FreewayOnRamp::new(grid, setting.setting())?),
             EnvSpec::Wind { p_wind, directions } => Box::new(FlyingWithWind::new(
                 grid,
                 WindConfig {
@@ -130,7 +128,7 @@ pub struct RunOutput {
 }
 
 /// A run's checkpoint file: everything needed to go on exactly where it stopped.
-pub const CHECKPOINT: &str = crate::checkpoint::FILE;
+pub const CHECKPOINT: &str = crate::files::checkpoint::FILE;
 
 /// What a DQN or DRQN checkpoint holds besides the run's identity: the training state, the
 /// environment's state and the episodes so far.
@@ -157,8 +155,8 @@ impl Checkpointing<'_> {
     /// The checkpoint to resume from, when asked to and there is one (stale temporaries of a
     /// killed write are removed either way).
     pub fn resuming(&self) -> bool {
-        crate::checkpoint::remove_stale_temporaries(self.dir);
-        self.resume && crate::checkpoint::path(self.dir).exists()
+        crate::files::checkpoint::remove_stale_temporaries(self.dir);
+        self.resume && crate::files::checkpoint::path(self.dir).exists()
     }
 
     /// Whether a checkpoint is due after `step` steps of `total`.
@@ -230,7 +228,7 @@ fn train_agent<A: QAgent>(
     let mut resumed_at = None;
     let (mut training, mut episodes) = match ck {
         Some(c) if c.resuming() => {
-            let saved: Checkpoint<A> = crate::checkpoint::load(c.dir, &identity)?;
+            let saved: Checkpoint<A> = crate::files::checkpoint::load(c.dir, &identity)?;
             env.load_state(&saved.env_state)?;
             resumed_at = Some(saved.training.steps_done());
             (saved.training, saved.episodes)
@@ -259,7 +257,7 @@ fn train_agent<A: QAgent>(
                 env_state: env.save_state()?,
                 episodes: episodes.clone(),
             };
-            crate::checkpoint::save(c.dir, &identity, &saved)?;
+            crate::files::checkpoint::save(c.dir, &identity, &saved)?;
         }
     }
     let name = spec.env.name();
@@ -351,12 +349,10 @@ impl RunFolder {
                 .filter(|n| n != ".lock")
                 .collect();
             if !held.is_empty() {
-                return Err(Error::Usage(format!(
-                    "{} already holds a run ({}): add --resume to continue it, or --force to \
-                     replace it",
-                    dir.display(),
-                    held.join(", ")
-                )));
+                return Err(Error::RunExists {
+                    path: dir.display().to_string(),
+                    files: held.join(", "),
+                });
             }
         }
         Ok(claim)

@@ -435,7 +435,7 @@ pub(crate) fn stage_inputs<T: Scalar>(
 pub(crate) fn refuse_tables(variant: Variant) -> Result<(), crate::Error> {
     match variant {
         Variant::Table { .. } => Err(crate::Error::Usage(
-            "phase tables are made from a trained `phase` policy by `phaserl export --table`, not trained".into(),
+            "a phase-table network is made from a trained phase network, not trained".into(),
         )),
         _ => Ok(()),
     }

@@ -176,7 +176,7 @@ fn small(steps: u64) -> DqnConfig {
 
 fn export(agent: &Dqn) -> Vec<u8> {
     use phaserl_export::Head;
-    use phaserl_trainer::policy_file::{PolicyMeta, encode};
+    use phaserl_trainer::files::policy_file::{PolicyMeta, encode};
     let meta = PolicyMeta {
         head: Head::QValues,
         action_bounds: None,

@@ -7,7 +7,7 @@ use phaserl_trainer::algos::dqn::{self, DqnConfig, DqnTraining, QAgent};
 use phaserl_trainer::algos::drqn::{Drqn, SequenceConfig};
 use phaserl_trainer::algos::replay::{ReplayBuffer, SequenceBatch, Transition};
 use phaserl_trainer::envs::{ActionSpace, Environment, Step};
-use phaserl_trainer::policy_file::PolicyMeta;
+use phaserl_trainer::files::policy_file::PolicyMeta;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use phaserl_trainer::experiments::tables::{Family, SweepSize, Table, collect, execute_all};
+use phaserl_trainer::experiments::grid_tables::{Family, SweepSize, Table, collect, execute_all};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("phaserl-sweep-{}-{name}", std::process::id()));

@@ -9,7 +9,7 @@ use crate::{Error, Result};
 pub(super) fn run(a: &BenchArgs) -> Result<()> {
     use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining, Learner};
     use crate::envs::{Body, Locomotion};
-    use crate::experiments::tables::VARIANTS;
+    use crate::experiments::grid_tables::VARIANTS;
     let body = Body::parse(&a.env).ok_or_else(|| {
         Error::Usage(format!(
             "--env {}: ddpg-train runs hopper-v5 or walker2d-v5",

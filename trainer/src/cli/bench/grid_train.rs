@@ -8,10 +8,10 @@ use crate::Result;
 pub(super) fn run(a: &BenchArgs, recurrent: bool) -> Result<()> {
     use crate::algos::dqn::DqnConfig;
     use crate::algos::drqn::SequenceConfig;
+    use crate::experiments::grid_tables::VARIANTS;
     use crate::experiments::run::{self, EnvSpec, RunSpec};
-    use crate::experiments::tables::VARIANTS;
     let env = EnvSpec::Freeway {
-        setting: "8:8,pi:0".into(),
+        setting: crate::envs::NamedSetting::parse("8:8,pi:0")?,
     };
     let (base, sequence, frames) = if recurrent {
         (DqnConfig::drqn(), Some(SequenceConfig::default()), 1)

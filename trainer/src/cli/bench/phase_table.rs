@@ -21,8 +21,8 @@ struct TableRow {
 /// The phase-table comparison of docs/runtime.md: a Hopper-sized phase actor (11-400-300-3, k = 4,
 /// random weights, tanh outputs in [-1, 1]) exact and as tables.
 pub(super) fn run(a: &BenchArgs) -> Result<()> {
+    use crate::files::policy_file::{self, PolicyMeta};
     use crate::nn::Mlp;
-    use crate::policy_file::{self, PolicyMeta};
     use phaserl_export::{Activation, Head, Interpolation, Provenance};
     use phaserl_runtime::{Action, Policy, Workspace};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
@@ -42,7 +42,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
             algorithm: "init",
             seed: 1,
             training_steps: 0,
-            trainer_version: crate::policy_file::TRAINER_VERSION,
+            trainer_version: crate::files::policy_file::TRAINER_VERSION,
         },
     };
     let exact = policy_file::encode(&mlp, &meta)?;
@@ -57,7 +57,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
     ] {
         policies.push((
             format!("{n}-{name}"),
-            crate::phase_table::tabulate(&exact, n, interp)?,
+            crate::files::phase_table::tabulate(&exact, n, interp)?,
         ));
     }
     // 10,000 (observation, phase) pairs, phases uniform over several cycles.

@@ -9,7 +9,7 @@ use phaserl_runtime::{Action, Decision, Observation, Policy, SliceWorkspace};
 use serde::Serialize;
 
 use super::{BenchArgs, emit, median_rate};
-use crate::policy_file;
+use crate::files::policy_file;
 use crate::{Error, Result};
 
 /// One logged step's inputs.

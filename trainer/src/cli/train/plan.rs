@@ -14,7 +14,7 @@ use crate::cli::{Cli, Command};
 use crate::experiments::branch::{Branch, BranchChange};
 use crate::experiments::locomotion::{self, LocomotionSpec, Protocol};
 use crate::experiments::run::RunSpec;
-use crate::{Error, Result, policy_file};
+use crate::{Error, Result, files::policy_file};
 
 /// What `train` will do.
 pub(super) enum TrainPlan {
@@ -209,7 +209,7 @@ fn grid_plan(a: &TrainArgs) -> Result<RunSpec> {
 fn periodic_eval(
     ac: &ActorCriticArgs,
 ) -> Result<Option<crate::experiments::locomotion::PeriodicEval>> {
-    let d = crate::experiments::table3::PERIODIC_EVAL;
+    let d = crate::experiments::locomotion_table::PERIODIC_EVAL;
     let every = ac.eval_every.unwrap_or(d.every);
     let episodes = ac.eval_episodes.unwrap_or(d.episodes);
     if every == 0 {
@@ -314,7 +314,9 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
         variant,
         critic_variant,
         protocol,
-        short_steps: a.steps.unwrap_or(crate::experiments::table3::SHORT_STEPS),
+        short_steps: a
+            .steps
+            .unwrap_or(crate::experiments::locomotion_table::SHORT_STEPS),
         seed: a.seed,
         estimator,
         config,

@@ -95,7 +95,7 @@ fn grid_config(spec: &crate::experiments::run::RunSpec, a: &TrainArgs) -> Result
     let mut c = common_config(a, spec.algorithm(), &spec.variant, spec.seed)?;
     match &spec.env {
         EnvSpec::Freeway { setting } => {
-            c.string("setting", setting);
+            c.string("setting", setting.as_str());
         }
         EnvSpec::Wind { p_wind, directions } => {
             c.float("p-wind", p_wind)

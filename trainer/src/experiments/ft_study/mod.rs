@@ -33,7 +33,7 @@ use phaserl_export::Variant;
 
 use crate::algos::actor_critic::Learner;
 use crate::envs::Body;
-use crate::experiments::table3::{
+use crate::experiments::locomotion_table::{
     self, BODIES, CHECKPOINT_EVERY, EVAL_EPISODES, EVAL_SEED, PERIODIC_EVAL, TD3_COLUMNS,
     shell_quote,
 };
@@ -73,7 +73,7 @@ pub enum Arm {
     /// Phase-TD3 to [`LONG_STEPS`] with Table 3's thresholds.
     PhaseLong,
     /// One of Table 3's TD3 columns (TD3-NP (L) or Phase-TD3 (L)), its own command line.
-    Table3(table3::Column),
+    Table3(locomotion_table::Column),
 }
 
 const PHASE: Variant = Variant::Functioned { control_points: 4 };
@@ -134,8 +134,8 @@ impl Arm {
         match self {
             Arm::Parent | Arm::PhaseLong => LONG_STEPS,
             Arm::Branch { .. } => LONG_STEPS + BRANCH_STEPS,
-            Arm::ConstantPhase | Arm::ActorOnly => table3::SHORT_STEPS * 4,
-            Arm::Table3(c) => c.total_steps(table3::SHORT_STEPS),
+            Arm::ConstantPhase | Arm::ActorOnly => locomotion_table::SHORT_STEPS * 4,
+            Arm::Table3(c) => c.total_steps(locomotion_table::SHORT_STEPS),
         }
     }
 
@@ -148,12 +148,12 @@ impl Arm {
             // The critics, most of an update's work, stay plain: about halfway.
             Arm::ActorOnly => {
                 let s = self.total_steps() as f64;
-                let rate = |v| table3::steps_per_second(Learner::Td3, v);
+                let rate = |v| locomotion_table::steps_per_second(Learner::Td3, v);
                 return s / ((rate(PHASE) + rate(Variant::NoPhase)) / 2.0);
             }
             Arm::Table3(column) => {
                 let sweep = td3_sweep();
-                return sweep.seconds(&table3::Planned {
+                return sweep.seconds(&locomotion_table::Planned {
                     body: Body::Hopper,
                     column,
                     seed: 1,
@@ -161,7 +161,7 @@ impl Arm {
                 });
             }
         };
-        steps as f64 / table3::steps_per_second(Learner::Td3, variant)
+        steps as f64 / locomotion_table::steps_per_second(Learner::Td3, variant)
     }
 
     /// The stage it runs in: 1 needs nothing, 2 reads stage 1's runs.
@@ -174,10 +174,10 @@ impl Arm {
 }
 
 /// Table 3's TD3-NP (L) and Phase-TD3 (L) columns.
-const TD3_NP_L: table3::Column = TD3_COLUMNS[0];
-const TD3_PHASE_L: table3::Column = TD3_COLUMNS[2];
+const TD3_NP_L: locomotion_table::Column = TD3_COLUMNS[0];
+const TD3_PHASE_L: locomotion_table::Column = TD3_COLUMNS[2];
 /// Table 3's Phase-TD3 (FT, L).
-const TD3_FT_L: table3::Column = TD3_COLUMNS[3];
+const TD3_FT_L: locomotion_table::Column = TD3_COLUMNS[3];
 
 /// One run of the study.
 #[derive(Debug, Clone, PartialEq)]
@@ -235,10 +235,10 @@ pub fn stages(runs: &[Planned]) -> [Vec<&Planned>; 2] {
 }
 
 /// Table 3's TD3 sweep, whose command lines the study's Table 3 runs are.
-fn td3_sweep() -> table3::Sweep {
-    table3::Sweep {
+fn td3_sweep() -> locomotion_table::Sweep {
+    locomotion_table::Sweep {
         learner: Learner::Td3,
-        ..table3::Sweep::default()
+        ..locomotion_table::Sweep::default()
     }
 }
 
@@ -258,7 +258,7 @@ pub fn command_line(exe: &str, dir: &Path, p: &Planned) -> String {
     let train = match p.arm {
         Arm::Table3(column) => {
             let sweep = td3_sweep();
-            let planned = table3::Planned {
+            let planned = locomotion_table::Planned {
                 body: p.body,
                 column,
                 seed: p.seed,
@@ -283,7 +283,12 @@ pub fn command_line(exe: &str, dir: &Path, p: &Planned) -> String {
             let (variant, protocol, steps, checkpoints) = match arm {
                 Arm::Parent => ("np", "s", LONG_STEPS, LONG_CHECKPOINT_EVERY),
                 Arm::PhaseLong => ("phase", "s", LONG_STEPS, LONG_CHECKPOINT_EVERY),
-                _ => ("phase", "l", table3::SHORT_STEPS, CHECKPOINT_EVERY),
+                _ => (
+                    "phase",
+                    "l",
+                    locomotion_table::SHORT_STEPS,
+                    CHECKPOINT_EVERY,
+                ),
             };
             let mut t = format!(
                 "train --env {body} --algo td3 --variant {variant} --protocol {protocol} --steps \

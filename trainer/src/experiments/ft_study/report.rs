@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use super::{Arm, BRANCH_STEPS, LONG_STEPS, Planned, TD3_NP_L, TD3_PHASE_L};
 use crate::Result;
 use crate::envs::Body;
+use crate::experiments::grid_tables::{EvalRecord, read_eval};
+use crate::experiments::locomotion_table::{BODIES, LAST_EVALS};
 use crate::experiments::logs::{self, EvalPoint};
 use crate::experiments::plot;
 use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
-use crate::experiments::table3::{BODIES, LAST_EVALS};
-use crate::experiments::tables::{EvalRecord, read_eval};
 
 /// A run read back: its final evaluation (when it has finished) and its evaluations during
 /// training so far.

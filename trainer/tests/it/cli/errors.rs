@@ -373,6 +373,35 @@ fn flags_that_would_do_nothing_are_refused() {
             ],
             "k (control points) is for the phase variant",
         ),
+        // Above 65,535 once wrapped into a u16 and passed; 3 and 65 never reached the file.
+        (
+            &[
+                "init",
+                "--arch",
+                "3,2",
+                "--variant",
+                "phase",
+                "--k",
+                "65539",
+                "--out",
+                ps,
+            ],
+            "needs between 4 and 64 control points, not 65539",
+        ),
+        (
+            &[
+                "init",
+                "--arch",
+                "3,2",
+                "--variant",
+                "phase",
+                "--k",
+                "3",
+                "--out",
+                ps,
+            ],
+            "needs between 4 and 64 control points, not 3",
+        ),
         (
             &["init", "--arch", "3,2", "--action-low", "-2", "--out", ps],
             "--action-low and --action-high are an actor's",

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::policy_file;
+use crate::files::policy_file;
 use crate::{Error, Result};
 
 /// A run folder's checkpoint file.

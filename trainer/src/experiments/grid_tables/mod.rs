@@ -20,8 +20,8 @@ use super::eval::{EvalStats, evaluate};
 use super::run::{self, EnvSpec, GRID_FRAME, RunSpec};
 use crate::algos::dqn::DqnConfig;
 use crate::algos::drqn::SequenceConfig;
-use crate::envs::{EVAL_START, FreewaySetting};
-use crate::policy_file;
+use crate::envs::{EVAL_START, FreewaySetting, NamedSetting};
+use crate::files::policy_file;
 use crate::{Error, Result};
 
 /// Which table.
@@ -148,7 +148,7 @@ impl Table {
             Table::One => FreewaySetting::PAPER
                 .iter()
                 .map(|s| EnvSpec::Freeway {
-                    setting: (*s).to_owned(),
+                    setting: NamedSetting::parse(s).expect("the paper's settings parse"),
                 })
                 .collect(),
             Table::Two => [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]

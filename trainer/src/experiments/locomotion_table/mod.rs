@@ -30,10 +30,10 @@ use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::algos::ddpg::CriticAction;
 use crate::envs::Body;
 use crate::experiments::eval::evaluate;
+use crate::experiments::grid_tables::EvalRecord;
 use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
 use crate::experiments::run::{Checkpointing, EnvSpec};
-use crate::experiments::tables::EvalRecord;
-use crate::policy_file;
+use crate::files::policy_file;
 
 /// The short budget S in environment steps (L is four times this): where DDPG and TD3 start to
 /// hop on Hopper and walk on Walker2d.

@@ -12,11 +12,11 @@ use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::algos::ddpg::CriticAction;
 use crate::envs::Body;
 use crate::experiments::eval::Interval;
+use crate::experiments::grid_tables::{EvalRecord, read_eval};
 use crate::experiments::locomotion::{self, Protocol};
 use crate::experiments::logs;
 use crate::experiments::plot::StepCurve;
 use crate::experiments::stats::{self, BOOTSTRAP_SEED, Estimate, RESAMPLES};
-use crate::experiments::tables::{EvalRecord, read_eval};
 
 /// A finished run: its evaluation, its training log and its evaluations during training.
 #[derive(Debug, Clone)]
