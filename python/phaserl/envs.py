@@ -24,6 +24,7 @@ class _Grid(gym.Env):
 
     def __init__(self, *, start: tuple[int, int] | None = None, frames: int = 1, **world: Any):
         self._world = GridWorld(self._kind, start=start, frames=frames, **world)
+        self.frames = frames
         dim = self._world.observation_dim
         # Cells and obstacles as fractions of the grid's width.
         self.observation_space = spaces.Box(0.0, 1.0, shape=(dim,), dtype=np.float32)
@@ -51,6 +52,11 @@ class FreewayOnRamp(_Grid):
 
     def __init__(self, setting: str = "8:8,pi:0", **kwargs: Any):
         super().__init__(setting=setting, **kwargs)
+        self.setting = setting
+
+    def task(self) -> dict:
+        """The world as ``phaserl train`` names it: ``--env freeway --setting ...``."""
+        return {"env": "freeway", "setting": self.setting, "p_wind": None, "directions": None}
 
 
 class FlyingWithWind(_Grid):
@@ -61,6 +67,12 @@ class FlyingWithWind(_Grid):
 
     def __init__(self, p_wind: float = 0.6, directions: int = 8, **kwargs: Any):
         super().__init__(p_wind=p_wind, directions=directions, **kwargs)
+        self.p_wind = p_wind
+        self.directions = directions
+
+    def task(self) -> dict:
+        """The world as ``phaserl train`` names it: ``--env wind --p-wind ... --directions ...``."""
+        return {"env": "wind", "setting": None, "p_wind": self.p_wind, "directions": self.directions}
 
 
 def register_envs() -> None:

@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from . import _phaserl
 from ._phaserl import Policy
+from .envs import FlyingWithWind, FreewayOnRamp
 
 TAU = 2.0 * math.pi
 
@@ -147,8 +148,10 @@ def train(
     ``replay``, ``learning_starts``, ``policy_delay``, ``target_noise``, ``target_noise_clip``,
     ``critic_action`` (``first-layer`` or ``input``) and ``noise_sigma``.
 
-    With ``out``, the run folder of ``phaserl train`` is written: ``log.csv``, which grows
-    during training, and ``policy.phrl``. A folder that already holds a run is refused unless
+    With ``out``, the run folder of ``phaserl train`` is written: ``config.toml`` (the run's
+    settings, in the words and form ``phaserl train`` writes them; on one of phaserl's grid
+    worlds, the file the CLI writes for the same settings), ``log.csv``, which grows during
+    training, and ``policy.phrl``. A folder that already holds a run is refused unless
     ``force``. ``callback`` sees every finished episode as a dict, and ``progress`` prints a line
     at every tenth of the run. Everything random in the learner flows from ``seed``. The
     environment's own randomness is seeded through its first ``reset(seed=...)``, which the
@@ -175,6 +178,8 @@ def train(
     if name is None:
         spec = getattr(env, "spec", None)
         name = spec.id if spec is not None else type(env).__name__
+    world = getattr(env, "unwrapped", env)
+    task = world.task() if isinstance(world, (FreewayOnRamp, FlyingWithWind)) else None
     start = time.perf_counter()
     run = {
         "name": name,
@@ -186,6 +191,8 @@ def train(
         "out": None if out is None else os.fspath(out),
         "force": bool(force),
         "threads": int(threads),
+        "task": task,
+        "frames": int(getattr(world, "frames", 1)) if task is not None else 1,
     }
     policy_bytes, episodes = _phaserl.train(
         adapter, run, hyperparameters, on_episode if callbacks else None

@@ -166,8 +166,8 @@ impl Policy {
 
     /// Everything in the file, as `phaserl inspect --json` prints it.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let json =
-            phaserl_trainer::files::describe::json(self.loaded.borrow_owner()).map_err(errors::trainer)?;
+        let json = phaserl_trainer::files::describe::json(self.loaded.borrow_owner())
+            .map_err(errors::trainer)?;
         py.import("json")?.call_method1("loads", (json,))
     }
 

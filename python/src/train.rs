@@ -1,7 +1,9 @@
 //! `phaserl.train`: the trainer's DQN, DDPG and TD3 driving a Gymnasium environment step by
 //! step. The Python side (`phaserl/training.py`) wraps the environment in an adapter that hands
 //! over float32 observations and the phase. This side is the trainer's `Environment` over
-//! that adapter, and the hyperparameters as keyword arguments.
+//! that adapter, and the hyperparameters as keyword arguments: those that are the CLI's
+//! settings are read into the trainer's `RunSpec`, as a `config.toml` is, and the run folder
+//! gets the `config.toml` that `phaserl train` would write.
 
 use std::cell::RefCell;
 use std::path::PathBuf;
@@ -11,12 +13,14 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use phaserl_export::Variant;
 use phaserl_trainer::algos::EpisodeRecord;
 use phaserl_trainer::algos::actor_critic::{ActorCriticConfig, Learner};
-use phaserl_trainer::algos::ddpg::CriticAction;
 use phaserl_trainer::algos::dqn::DqnConfig;
 use phaserl_trainer::algos::noise::Exploration;
 use phaserl_trainer::envs::{Action, ActionSpace, Environment, Step};
 use phaserl_trainer::experiments::custom::{self, CustomSpec, Learning};
 use phaserl_trainer::experiments::run::RunFolder;
+use phaserl_trainer::experiments::spec::{
+    ACTOR_CRITIC_SETTINGS, DQN_SETTINGS, RunSpec, actor_critic_note, dqn_note,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -147,97 +151,128 @@ impl Environment for GymEnv<'_> {
 }
 
 /// Sets `*slot` from `hyper[key]` when the caller gave it, and marks the key as used.
-fn set<'py, T: FromPyObjectOwned<'py>>(
-    hyper: &Bound<'py, PyDict>,
-    used: &mut Vec<&'static str>,
-    key: &'static str,
-    slot: &mut T,
-) -> PyResult<()> {
-    used.push(key);
-    if let Some(v) = hyper.get_item(key)? {
-        *slot = v
-            .extract()
-            .map_err(|e| PyTypeError::new_err(format!("{key}: {}", Into::<PyErr>::into(e))))?;
-    }
-    Ok(())
-}
+/// DQN's keyword arguments that no setting of [`RunSpec`] holds: what the CLI fixes (its
+/// `config.toml` says so in its last comment line), which Python may change.
+const DQN_EXTRAS: &[&str] = &["hidden", "replay", "epsilon_start"];
 
-/// Refuses keyword arguments that name no hyperparameter of this learner.
-fn refuse_unknown(hyper: &Bound<'_, PyDict>, used: &[&str], algo: &str) -> PyResult<()> {
-    for k in hyper.keys() {
-        let k: String = k.extract()?;
-        if !used.contains(&k.as_str()) {
+/// DDPG's and TD3's keyword arguments that no setting of [`RunSpec`] holds.
+const ACTOR_CRITIC_EXTRAS: &[&str] = &[
+    "hidden",
+    "replay",
+    "policy_delay",
+    "target_noise",
+    "target_noise_clip",
+    "noise_sigma",
+];
+
+/// Keyword arguments kept apart from the settings, by name.
+type Extras<'py> = Vec<(String, Bound<'py, PyAny>)>;
+
+/// The learner's hyperparameters from `hyper`: the ones that are settings (the CLI's flags) go
+/// through a [`RunSpec`], read from them as `config.toml` is read; the extras are returned
+/// apart. A keyword that is neither, for this learner, is refused.
+fn settings<'py>(
+    hyper: &Bound<'py, PyDict>,
+    allowed: &[&str],
+    extras: &[&str],
+    algo: &str,
+) -> PyResult<(RunSpec, Extras<'py>)> {
+    let mut table = toml::Table::new();
+    let mut rest = Vec::new();
+    for (k, v) in hyper.iter() {
+        let key: String = k.extract()?;
+        if extras.contains(&key.as_str()) {
+            rest.push((key, v));
+            continue;
+        }
+        if !allowed.contains(&key.as_str()) {
             return Err(PyTypeError::new_err(format!(
-                "{algo} has no hyperparameter {k:?}; it takes {}",
-                used.join(", ")
+                "{algo} has no hyperparameter {key:?}; it takes {}, {}",
+                allowed.join(", "),
+                extras.join(", ")
             )));
         }
+        let value = if let Ok(b) = v.cast::<pyo3::types::PyBool>() {
+            toml::Value::Boolean(b.is_true())
+        } else if let Ok(i) = v.extract::<i64>() {
+            toml::Value::Integer(i)
+        } else if let Ok(f) = v.extract::<f64>() {
+            toml::Value::Float(f)
+        } else if let Ok(s) = v.extract::<String>() {
+            toml::Value::String(s)
+        } else {
+            return Err(PyTypeError::new_err(format!(
+                "{key}: a number, a string or a bool, not {}",
+                v.get_type().name()?
+            )));
+        };
+        table.insert(key, value);
     }
+    let spec = RunSpec::from_table(table).map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    Ok((spec, rest))
+}
+
+/// `extra` into `slot`, a type error naming it if the value does not fit.
+fn set_extra<'py, T: FromPyObjectOwned<'py>>(
+    key: &str,
+    value: &Bound<'py, PyAny>,
+    slot: &mut T,
+) -> PyResult<()> {
+    *slot = value
+        .extract()
+        .map_err(|e| PyTypeError::new_err(format!("{key}: {}", Into::<PyErr>::into(e))))?;
     Ok(())
 }
 
-fn dqn_config(hyper: &Bound<'_, PyDict>) -> PyResult<DqnConfig> {
-    let mut c = DqnConfig::default();
-    let mut used = Vec::new();
-    set(hyper, &mut used, "hidden", &mut c.hidden)?;
-    set(hyper, &mut used, "lr", &mut c.lr)?;
-    set(hyper, &mut used, "gamma", &mut c.gamma)?;
-    set(hyper, &mut used, "batch", &mut c.batch)?;
-    set(hyper, &mut used, "replay", &mut c.replay)?;
-    set(hyper, &mut used, "learning_starts", &mut c.learning_starts)?;
-    set(hyper, &mut used, "target_period", &mut c.target_period)?;
-    set(hyper, &mut used, "epsilon_start", &mut c.epsilon_start)?;
-    set(hyper, &mut used, "epsilon_end", &mut c.epsilon_end)?;
-    set(hyper, &mut used, "epsilon_decay", &mut c.epsilon_decay)?;
-    set(hyper, &mut used, "huber", &mut c.huber)?;
-    set(
-        hyper,
-        &mut used,
-        "updates_per_step",
-        &mut c.updates_per_step,
-    )?;
-    refuse_unknown(hyper, &used, "dqn")?;
-    Ok(c)
+fn dqn_config(hyper: &Bound<'_, PyDict>, steps: u64) -> PyResult<(RunSpec, DqnConfig)> {
+    let (spec, rest) = settings(hyper, DQN_SETTINGS, DQN_EXTRAS, "dqn")?;
+    let mut c = DqnConfig {
+        steps,
+        ..DqnConfig::default()
+    };
+    spec.apply_dqn(&mut c);
+    for (key, v) in &rest {
+        match key.as_str() {
+            "hidden" => set_extra(key, v, &mut c.hidden)?,
+            "replay" => set_extra(key, v, &mut c.replay)?,
+            _ => set_extra(key, v, &mut c.epsilon_start)?,
+        }
+    }
+    Ok((RunSpec::of_dqn(&c), c))
 }
 
-fn actor_critic_config(learner: Learner, hyper: &Bound<'_, PyDict>) -> PyResult<ActorCriticConfig> {
-    let mut c = ActorCriticConfig::of(learner);
-    let mut used = Vec::new();
-    set(hyper, &mut used, "batch", &mut c.batch)?;
-    set(hyper, &mut used, "replay", &mut c.replay)?;
-    set(hyper, &mut used, "learning_starts", &mut c.learning_starts)?;
-    let n = &mut c.nets;
-    set(hyper, &mut used, "hidden", &mut n.hidden)?;
-    set(hyper, &mut used, "gamma", &mut n.gamma)?;
-    set(hyper, &mut used, "tau", &mut n.tau)?;
-    set(hyper, &mut used, "actor_lr", &mut n.actor_lr)?;
-    set(hyper, &mut used, "critic_lr", &mut n.critic_lr)?;
-    set(hyper, &mut used, "policy_delay", &mut n.policy_delay)?;
-    set(hyper, &mut used, "target_noise", &mut n.target_noise)?;
-    set(
+fn actor_critic_config(
+    learner: Learner,
+    hyper: &Bound<'_, PyDict>,
+) -> PyResult<(RunSpec, ActorCriticConfig)> {
+    let (spec, rest) = settings(
         hyper,
-        &mut used,
-        "target_noise_clip",
-        &mut n.target_noise_clip,
+        ACTOR_CRITIC_SETTINGS,
+        ACTOR_CRITIC_EXTRAS,
+        learner.name(),
     )?;
-    let mut critic_action: Option<String> = None;
-    set(hyper, &mut used, "critic_action", &mut critic_action)?;
-    if let Some(name) = critic_action {
-        n.critic_action = CriticAction::named(&name).ok_or_else(|| {
-            PyValueError::new_err(format!("critic_action {name:?}: first-layer or input"))
-        })?;
-    }
-    let mut sigma: Option<f32> = None;
-    set(hyper, &mut used, "noise_sigma", &mut sigma)?;
-    if let Some(s) = sigma {
-        match &mut c.exploration {
-            Exploration::OrnsteinUhlenbeck { sigma, .. } | Exploration::Gaussian { sigma } => {
-                *sigma = s;
+    let mut c = ActorCriticConfig::of(learner);
+    spec.apply_actor_critic(&mut c)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    for (key, v) in &rest {
+        let n = &mut c.nets;
+        match key.as_str() {
+            "hidden" => set_extra(key, v, &mut n.hidden)?,
+            "replay" => set_extra(key, v, &mut c.replay)?,
+            "policy_delay" => set_extra(key, v, &mut n.policy_delay)?,
+            "target_noise" => set_extra(key, v, &mut n.target_noise)?,
+            "target_noise_clip" => set_extra(key, v, &mut n.target_noise_clip)?,
+            _ => {
+                let mut sigma = 0.0f32;
+                set_extra(key, v, &mut sigma)?;
+                match &mut c.exploration {
+                    Exploration::OrnsteinUhlenbeck { sigma: s, .. }
+                    | Exploration::Gaussian { sigma: s } => *s = sigma,
+                }
             }
         }
     }
-    refuse_unknown(hyper, &used, learner.name())?;
-    Ok(c)
+    Ok((RunSpec::of_actor_critic(&c), c))
 }
 
 fn episode_dict<'py>(py: Python<'py>, e: &EpisodeRecord) -> PyResult<Bound<'py, PyDict>> {
@@ -263,6 +298,21 @@ pub struct Run {
     out: Option<PathBuf>,
     force: bool,
     threads: usize,
+    /// The CLI's words for the task, when it is one of phaserl's grid worlds (`env`, and
+    /// `setting` or `p_wind` and `directions`); `None` for any other environment.
+    task: Option<Task>,
+    /// Observations the environment stacks (a grid world's `frames`; 1 otherwise).
+    frames: usize,
+}
+
+/// One of phaserl's own grid worlds, as the CLI's `--env` and its settings name it.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct Task {
+    env: String,
+    setting: Option<String>,
+    p_wind: Option<f32>,
+    directions: Option<u32>,
 }
 
 /// Trains on the adapter's environment; returns `(policy bytes, episodes)`. `run.out`, when
@@ -287,16 +337,36 @@ pub fn train<'py>(
         out,
         force,
         threads,
+        task,
+        frames,
     } = run;
     let (name, algo, variant) = (name.as_str(), algo.as_str(), variant.as_str());
     let variant = variant
         .parse::<Variant>()
         .and_then(|v| v.with_control_points(k))
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let learning = match algo {
-        "dqn" => Learning::Dqn(dqn_config(&hyper)?),
-        "ddpg" => Learning::ActorCritic(actor_critic_config(Learner::Ddpg, &hyper)?),
-        "td3" => Learning::ActorCritic(actor_critic_config(Learner::Td3, &hyper)?),
+    let threads = threads.max(1);
+    let (settings, note, learning) = match algo {
+        "dqn" => {
+            let (s, c) = dqn_config(&hyper, steps)?;
+            let note = dqn_note("dqn", &c, frames.max(1));
+            (s, note, Learning::Dqn(c))
+        }
+        "ddpg" | "td3" => {
+            let learner = if algo == "ddpg" {
+                Learner::Ddpg
+            } else {
+                Learner::Td3
+            };
+            let (s, c) = actor_critic_config(learner, &hyper)?;
+            let s = RunSpec {
+                steps: Some(steps),
+                threads: Some(threads),
+                ..s
+            };
+            let note = actor_critic_note(&c);
+            (s, note, Learning::ActorCritic(c))
+        }
         other => {
             return Err(PyValueError::new_err(format!(
                 "unknown algo {other:?}: dqn, ddpg or td3"
@@ -306,19 +376,39 @@ pub fn train<'py>(
     if steps == 0 {
         return Err(PyValueError::new_err("steps must be at least 1"));
     }
+    // The run folder's config.toml, as `phaserl train` writes it: the CLI's words for the task
+    // where it has them, and no checkpoints (checkpoint_every 0).
+    let settings = RunSpec {
+        env: Some(task.as_ref().map_or(name, |t| t.env.as_str()).into()),
+        setting: task.as_ref().and_then(|t| t.setting.clone()),
+        p_wind: task.as_ref().and_then(|t| t.p_wind),
+        directions: task.as_ref().and_then(|t| t.directions),
+        algo: Some(algo.into()),
+        variant: Some(variant.name().into()),
+        k: match variant {
+            Variant::Functioned { control_points } => Some(usize::from(control_points)),
+            _ => None,
+        },
+        seed: Some(seed),
+        checkpoint_every: Some(0),
+        ..settings
+    };
     let spec = CustomSpec {
         environment: name,
         variant,
         seed,
         steps,
         learning,
-        threads: threads.max(1),
+        threads,
     };
     let _claim = out
         .as_deref()
         .map(|d| RunFolder::claim(d, false, force))
         .transpose()
         .map_err(errors::trainer)?;
+    if let Some(dir) = &out {
+        settings.write_config(dir, &note).map_err(errors::trainer)?;
+    }
     let failure: Failure = Rc::default();
     let mut env = GymEnv::new(adapter, failure.clone())?;
     let mut episodes = Vec::new();

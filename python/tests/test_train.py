@@ -56,6 +56,38 @@ def test_run_folder_is_the_cli_s(tmp_path, cli):
     phaserl.train(gym.make("phaserl/FreewayOnRamp-v0"), phase="phase", steps=100, out=out, force=True)
 
 
+@pytest.mark.parametrize(
+    "make,flags",
+    [
+        ({"setting": "4:8,pi:0", "frames": 3}, ["--env", "freeway", "--setting", "4:8,pi:0"]),
+    ],
+)
+def test_config_toml_is_the_one_the_cli_writes(tmp_path, cli, make, flags):
+    """For the same settings, phaserl.train's config.toml is the CLI's, byte for byte."""
+    py, cl = tmp_path / "py", tmp_path / "cli"
+    phaserl.train(
+        gym.make("phaserl/FreewayOnRamp-v0", **make),
+        phase="phase",
+        algo="dqn",
+        variant="phase",
+        k=5,
+        steps=300,
+        seed=3,
+        out=py,
+        lr=5e-4,
+        gamma=0.95,
+        huber=True,
+    )
+    cli(
+        "train", *flags, "--algo", "dqn", "--variant", "phase", "--k", "5", "--steps", "300",
+        "--seed", "3", "--lr", "5e-4", "--gamma", "0.95", "--huber", "--checkpoint-every", "0",
+        "--quiet", "--out", str(cl),
+    )
+    want = (cl / "config.toml").read_text()
+    assert "lr = 0.0005" in want and "huber = true" in want
+    assert (py / "config.toml").read_text() == want
+
+
 def test_same_seed_same_bytes():
     def run(seed):
         return phaserl.train(

@@ -106,17 +106,6 @@ pub(super) enum AlgoArg {
     Td3,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub(super) enum ProtocolArg {
-    /// Short: --steps environment steps.
-    S,
-    /// Long: 4 x --steps.
-    L,
-    /// Fine-tune: np for 70% of --steps, then phase from its weights at a tenth of the learning
-    /// rates for the rest, thresholds from the np agent's own motion.
-    Ft,
-}
-
 /// The task a command runs on.
 #[derive(clap::Args, Debug, Clone)]
 pub(super) struct EnvArgs {

@@ -21,7 +21,7 @@ pub(super) struct DemoArgs {
 
 pub(super) fn demo(a: DemoArgs) -> Result<()> {
     use crate::experiments::grid_tables::evaluate_policy;
-    use crate::experiments::run::{self, EnvSpec, RunSpec};
+    use crate::experiments::run::{self, EnvSpec, GridSpec};
     let env = EnvSpec::Freeway {
         setting: crate::envs::NamedSetting::parse("8:8,pi:0")?,
     };
@@ -39,7 +39,7 @@ pub(super) fn demo(a: DemoArgs) -> Result<()> {
             steps: a.steps,
             ..Default::default()
         };
-        let spec = RunSpec {
+        let spec = GridSpec {
             env: env.clone(),
             variant,
             seed: a.seed,

@@ -14,6 +14,7 @@ pub mod locomotion_table;
 pub mod logs;
 pub mod plot;
 pub mod run;
+pub mod spec;
 pub mod stats;
 
 use std::path::Path;

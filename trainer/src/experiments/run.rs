@@ -91,7 +91,7 @@ impl EnvSpec {
 
 /// Everything that defines a training run.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RunSpec {
+pub struct GridSpec {
     /// The task.
     pub env: EnvSpec,
     /// How the phase enters the network.
@@ -106,7 +106,7 @@ pub struct RunSpec {
     pub frames: usize,
 }
 
-impl RunSpec {
+impl GridSpec {
     /// `dqn` or `drqn`.
     pub fn algorithm(&self) -> &'static str {
         match self.recurrent {
@@ -177,14 +177,14 @@ pub fn next_multiple(step: u64, every: u64) -> u64 {
 }
 
 /// Trains `spec`, calling `on_episode` after every episode, and returns the log and the policy.
-pub fn train(spec: &RunSpec, on_episode: impl FnMut(&EpisodeRecord)) -> Result<RunOutput> {
+pub fn train(spec: &GridSpec, on_episode: impl FnMut(&EpisodeRecord)) -> Result<RunOutput> {
     train_checkpointed(spec, None, on_episode)
 }
 
 /// [`train`], saving a checkpoint every `every` steps (and at the end) and optionally resuming
 /// from one. A resumed run gives the same log and policy bytes as an uninterrupted one.
 pub fn train_checkpointed(
-    spec: &RunSpec,
+    spec: &GridSpec,
     ck: Option<Checkpointing<'_>>,
     on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<RunOutput> {
@@ -200,7 +200,7 @@ pub fn train_checkpointed(
     }
 }
 
-impl RunSpec {
+impl GridSpec {
     /// What a checkpoint of this run is checked against: every setting that changes its
     /// results.
     pub fn identity(&self) -> String {
@@ -218,7 +218,7 @@ impl RunSpec {
 }
 
 fn train_agent<A: QAgent>(
-    spec: &RunSpec,
+    spec: &GridSpec,
     ck: Option<Checkpointing<'_>>,
     mut on_episode: impl FnMut(&EpisodeRecord),
     fresh: impl FnOnce(&mut (dyn Environment + Send)) -> Result<DqnTraining<A>>,

@@ -8,7 +8,7 @@ use phaserl_trainer::algos::drqn::SequenceConfig;
 use phaserl_trainer::algos::replay::{ReplayBuffer, Transition};
 use phaserl_trainer::envs::{ActionSpace, Environment, Step};
 use phaserl_trainer::experiments::logs;
-use phaserl_trainer::experiments::run::{self, EnvSpec, RunSpec};
+use phaserl_trainer::experiments::run::{self, EnvSpec, GridSpec};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use std::f32::consts::PI;
@@ -237,12 +237,17 @@ fn only_phase_aware_networks_solve_a_phase_bandit() {
 }
 
 /// A wind run of `steps` steps, feed-forward DQN or (with `recurrent`) DRQN.
-fn wind_run(variant: Variant, seed: u64, steps: u64, recurrent: Option<SequenceConfig>) -> RunSpec {
+fn wind_run(
+    variant: Variant,
+    seed: u64,
+    steps: u64,
+    recurrent: Option<SequenceConfig>,
+) -> GridSpec {
     let base = match recurrent {
         Some(_) => DqnConfig::drqn(),
         None => DqnConfig::default(),
     };
-    RunSpec {
+    GridSpec {
         env: EnvSpec::Wind {
             p_wind: 0.6,
             directions: 8,
@@ -275,7 +280,7 @@ fn identical_drqn_runs_give_identical_logs_and_policy_bytes() {
     ));
 }
 
-fn identical_runs(spec: RunSpec) {
+fn identical_runs(spec: GridSpec) {
     let a = run::train(&spec, |_| {}).unwrap();
     let b = run::train(&spec, |_| {}).unwrap();
     assert!(!a.episodes.is_empty());
@@ -284,7 +289,7 @@ fn identical_runs(spec: RunSpec) {
         logs::episodes_csv(&b.episodes)
     );
     assert_eq!(a.policy, b.policy);
-    let c = run::train(&RunSpec { seed: 8, ..spec }, |_| {}).unwrap();
+    let c = run::train(&GridSpec { seed: 8, ..spec }, |_| {}).unwrap();
     assert_ne!(
         a.policy, c.policy,
         "a different seed must give a different run"
@@ -310,7 +315,7 @@ fn resuming_a_drqn_run_equals_never_stopping() {
     ));
 }
 
-fn resume_equals_whole(spec: RunSpec) {
+fn resume_equals_whole(spec: GridSpec) {
     use phaserl_trainer::experiments::run::{Checkpointing, train_checkpointed};
     let whole = run::train(&spec, |_| {}).unwrap();
     // Stop after the first checkpoint (1,500 steps), as a killed process would, then resume.
@@ -320,7 +325,7 @@ fn resume_equals_whole(spec: RunSpec) {
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&dir);
-    let short = RunSpec {
+    let short = GridSpec {
         dqn: DqnConfig {
             steps: 1500,
             ..spec.dqn.clone()

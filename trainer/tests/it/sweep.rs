@@ -117,6 +117,13 @@ fn a_plan_runs_through_xargs_and_collects_into_the_table() {
         .write_all(lines.as_bytes())
         .unwrap();
     assert!(xargs.wait().unwrap().success(), "a planned command failed");
+    // A run's config.toml (its RunSpec) trains what its plan line trained, bit for bit.
+    for run in ["row0/phase/seed1", "row3/ip/seed1"] {
+        same_run_from_config(
+            &dir.join(run),
+            &tmp(&format!("again-{}", run.replace('/', "-"))),
+        );
+    }
     let results = tmp("plan-results");
     let collect = || {
         Command::new(exe)
@@ -266,7 +273,48 @@ fn table3_plan_is_staged_quoted_and_skips_finished_runs() {
         .modified()
         .unwrap();
     assert_eq!(before, after);
+    // Its config.toml trains the same run, bit for bit (DDPG's, with its evaluations).
+    same_run_from_config(&run, &tmp("t3-again"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `train --config RUN/config.toml` into `again` writes `RUN`'s files byte for byte: what a
+/// run's folder records is the run its plan line made.
+fn same_run_from_config(run: &Path, again: &Path) {
+    let _ = std::fs::remove_dir_all(again);
+    let out = Command::new(env!("CARGO_BIN_EXE_phaserl"))
+        .arg("train")
+        .arg("--config")
+        .arg(run.join("config.toml"))
+        .arg("--quiet")
+        .arg("--out")
+        .arg(again)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "config.toml",
+        "policy.phrl",
+        "log.csv",
+        "eval.csv",
+        "checkpoint.bin",
+    ] {
+        let (a, b) = (run.join(f), again.join(f));
+        assert_eq!(a.exists(), b.exists(), "{f} in one folder only");
+        if a.exists() {
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{} and {} differ",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(again);
 }
 
 /// Every `--out`, `--branch-from` or `--estimator-from` path in a plan line, unquoted.

@@ -9,7 +9,7 @@ pub(super) fn run(a: &BenchArgs, recurrent: bool) -> Result<()> {
     use crate::algos::dqn::DqnConfig;
     use crate::algos::drqn::SequenceConfig;
     use crate::experiments::grid_tables::VARIANTS;
-    use crate::experiments::run::{self, EnvSpec, RunSpec};
+    use crate::experiments::run::{self, EnvSpec, GridSpec};
     let env = EnvSpec::Freeway {
         setting: crate::envs::NamedSetting::parse("8:8,pi:0")?,
     };
@@ -40,7 +40,7 @@ pub(super) fn run(a: &BenchArgs, recurrent: bool) -> Result<()> {
         outln!("{:>10} {:>14}", "variant", "env steps/s");
     }
     for variant in VARIANTS {
-        let spec = RunSpec {
+        let spec = GridSpec {
             env: env.clone(),
             variant,
             seed: 1,

@@ -4,9 +4,7 @@
 
 use std::path::PathBuf;
 
-use clap::ValueEnum;
-
-use crate::cli::args::{AlgoArg, EnvArgs, ProtocolArg, VariantArg};
+use crate::experiments::spec::RunSpec;
 use crate::{Error, Result};
 
 mod plan;
@@ -14,60 +12,14 @@ mod record;
 
 use plan::TrainPlan;
 
+/// How often a run checkpoints unless its settings say otherwise.
+const CHECKPOINT_EVERY: u64 = 10_000;
+
 #[derive(clap::Args, Debug)]
 pub(super) struct TrainArgs {
-    /// The task (required, except for a branch, which trains on its parent's).
+    /// The run's settings: everything `OUT/config.toml` records.
     #[command(flatten)]
-    task: Option<EnvArgs>,
-    /// The learning algorithm.
-    #[arg(long, value_enum, default_value = "dqn")]
-    algo: AlgoArg,
-    /// How the phase enters the network (default phase; a branch's default: its parent's).
-    #[arg(long, value_enum)]
-    variant: Option<VariantArg>,
-    /// DDPG/TD3: how the phase enters the critics, where it differs from --variant (np: the
-    /// phase in the actor alone).
-    #[arg(long, value_enum)]
-    critic_variant: Option<VariantArg>,
-    /// Control points of a `phase` network (default 4).
-    #[arg(long)]
-    k: Option<usize>,
-    /// Seed of everything random in the run.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Environment steps (default: the paper's 50,000). With --algo ddpg or td3 the short
-    /// budget S, which --protocol scales (default: Table 3's S, 50,000, so L is 200,000).
-    /// With --branch-from, the branch's own steps after its parent's (0 writes the policy it
-    /// starts from).
-    #[arg(long)]
-    steps: Option<u64>,
-    /// DDPG/TD3: go on from the last checkpoint of the run in this folder, which must hold its
-    /// config.toml and checkpoint.bin: the branch takes everything from it (task, learner,
-    /// hyperparameters, seed, evaluations) and changes only --variant, --critic-variant, --k,
-    /// --lr-scale and, for networks that start reading the phase, the estimator (default:
-    /// thresholds from the parent's motion).
-    #[arg(long, value_name = "RUN", conflicts_with_all = [
-        "env", "setting", "p_wind", "directions", "algo", "seed", "protocol", "actor_lr",
-        "critic_lr", "tau", "critic_action", "eval_every", "eval_episodes", "eval_seed", "lr",
-        "gamma", "batch", "target_period", "epsilon_decay", "epsilon_end", "learning_starts",
-        "updates_per_step", "huber", "sequence_length", "burn_in",
-    ])]
-    branch_from: Option<PathBuf>,
-    /// With --branch-from: both learning rates are the parent's times this (default 1).
-    #[arg(long, requires = "branch_from")]
-    lr_scale: Option<f64>,
-    /// With --branch-from: refuse a parent whose checkpoint is not at this step (what a
-    /// branch's config.toml records).
-    #[arg(long, requires = "branch_from")]
-    parent_step: Option<u64>,
-    /// With --branch-from: refuse a parent whose checkpoint does not carry this CRC-32
-    /// (8 hex digits, what a branch's config.toml records).
-    #[arg(long, requires = "branch_from")]
-    parent_crc32: Option<String>,
-    #[command(flatten)]
-    dqn: DqnArgs,
-    #[command(flatten)]
-    actor_critic: ActorCriticArgs,
+    run: RunSpec,
     /// Folder for log.csv and policy.phrl.
     #[arg(long)]
     out: PathBuf,
@@ -81,127 +33,12 @@ pub(super) struct TrainArgs {
     /// Replace what OUT already holds (without it, or --resume, a non-empty OUT is refused).
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// Steps between checkpoints written to OUT/checkpoint.bin (0: none).
-    #[arg(long, default_value_t = 10_000)]
-    checkpoint_every: u64,
-}
-
-/// DDPG's and TD3's options; each hyperparameter defaults to the learner's own.
-#[derive(clap::Args, Debug, Default)]
-pub(super) struct ActorCriticArgs {
-    /// DDPG/TD3: the paper's training protocol.
-    #[arg(long, value_enum)]
-    protocol: Option<ProtocolArg>,
-    /// DDPG/TD3: the phase estimator HEIGHT,VELOCITY,N,LOW,HIGH for ip, ip-sincos and phase
-    /// under S and L.
-    #[arg(long, conflicts_with = "estimator_from")]
-    estimator: Option<String>,
-    /// DDPG/TD3: derive the estimator's thresholds from this trained np policy's motion.
-    #[arg(long, value_name = "NP_POLICY")]
-    estimator_from: Option<PathBuf>,
-    /// DDPG/TD3: actor learning rate.
-    #[arg(long)]
-    actor_lr: Option<f64>,
-    /// DDPG/TD3: critic learning rate.
-    #[arg(long)]
-    critic_lr: Option<f64>,
-    /// DDPG/TD3: soft target update rate.
-    #[arg(long)]
-    tau: Option<f32>,
-    /// DDPG/TD3: 2 runs each update's independent passes side by side on a second core (the
-    /// results are the same bits at any count).
-    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
-    threads: usize,
-    /// DDPG/TD3: where the critic takes the action in (default: first-layer for DDPG, as its
-    /// paper and this one did; input for TD3, as Fujimoto et al. did).
-    #[arg(long, value_enum)]
-    critic_action: Option<CriticActionArg>,
-    /// DDPG/TD3: evaluate the current actor through the runtime every N environment steps,
-    /// appending `env_step,mean_return,mean_steps` to OUT/eval.csv (default 10,000; 0: never).
-    #[arg(long, value_name = "N")]
-    eval_every: Option<u64>,
-    /// DDPG/TD3: greedy episodes per evaluation during training (default 10).
-    #[arg(long, value_name = "M")]
-    eval_episodes: Option<usize>,
-    /// DDPG/TD3: seed of the evaluation environment during training (default 54321).
-    #[arg(long)]
-    eval_seed: Option<u64>,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum CriticActionArg {
-    /// Beside the first hidden layer's output (Lillicrap et al.; this paper).
-    FirstLayer,
-    /// With the observation at the critic's input (Fujimoto et al.'s TD3).
-    Input,
-}
-
-/// DQN's hyperparameters; each defaults to `DqnConfig::default()`.
-#[derive(clap::Args, Debug, Default)]
-pub(super) struct DqnArgs {
-    /// Adam learning rate.
-    #[arg(long)]
-    lr: Option<f64>,
-    /// Discount.
-    #[arg(long)]
-    gamma: Option<f32>,
-    /// Minibatch size.
-    #[arg(long)]
-    batch: Option<usize>,
-    /// Steps between target-network copies.
-    #[arg(long)]
-    target_period: Option<u64>,
-    /// Steps over which epsilon decays to its final value.
-    #[arg(long)]
-    epsilon_decay: Option<u64>,
-    /// Final exploration rate.
-    #[arg(long)]
-    epsilon_end: Option<f32>,
-    /// Steps of exploration before learning starts.
-    #[arg(long)]
-    learning_starts: Option<u64>,
-    /// Gradient updates per environment step.
-    #[arg(long)]
-    updates_per_step: Option<u32>,
-    /// Huber loss (delta 1) instead of the paper's squared error.
-    #[arg(long)]
-    huber: bool,
-    /// DRQN: steps per training sequence (default 8).
-    #[arg(long)]
-    sequence_length: Option<usize>,
-    /// DRQN: leading steps of each sequence left out of the loss (default 0).
-    #[arg(long)]
-    burn_in: Option<usize>,
-}
-
-impl DqnArgs {
-    fn apply(&self, c: &mut crate::algos::dqn::DqnConfig) {
-        c.lr = self.lr.unwrap_or(c.lr);
-        c.gamma = self.gamma.unwrap_or(c.gamma);
-        c.batch = self.batch.unwrap_or(c.batch);
-        c.target_period = self.target_period.unwrap_or(c.target_period);
-        c.epsilon_decay = self.epsilon_decay.unwrap_or(c.epsilon_decay);
-        c.epsilon_end = self.epsilon_end.unwrap_or(c.epsilon_end);
-        c.learning_starts = self.learning_starts.unwrap_or(c.learning_starts);
-        c.updates_per_step = self.updates_per_step.unwrap_or(c.updates_per_step);
-        c.huber |= self.huber;
-    }
-
-    fn sequence(&self) -> crate::algos::drqn::SequenceConfig {
-        let d = crate::algos::drqn::SequenceConfig::default();
-        crate::algos::drqn::SequenceConfig {
-            length: self.sequence_length.unwrap_or(d.length),
-            burn_in: self.burn_in.unwrap_or(d.burn_in),
-        }
-    }
 }
 
 impl TrainArgs {
-    /// The task flags, which every run but a branch needs.
-    fn task(&self) -> Result<&EnvArgs> {
-        self.task
-            .as_ref()
-            .ok_or_else(|| Error::Usage("train needs --env TASK (or --branch-from RUN)".into()))
+    /// Steps between checkpoints.
+    fn checkpoint_every(&self) -> u64 {
+        self.run.checkpoint_every.unwrap_or(CHECKPOINT_EVERY)
     }
 }
 
@@ -230,12 +67,12 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
 }
 
 /// A DQN or DRQN run.
-fn run_grid(a: &TrainArgs, spec: &crate::experiments::run::RunSpec) -> Result<()> {
+fn run_grid(a: &TrainArgs, spec: &crate::experiments::run::GridSpec) -> Result<()> {
     use crate::experiments::run;
     let (bar, on_episode) = training_progress(spec.dqn.steps, a.quiet, 100)?;
     let ck = run::Checkpointing {
         dir: &a.out,
-        every: a.checkpoint_every,
+        every: a.checkpoint_every(),
         resume: a.resume,
     };
     let out = run::train_checkpointed(spec, Some(ck), on_episode)?;
@@ -278,7 +115,7 @@ fn run_locomotion(
     };
     let ck = crate::experiments::run::Checkpointing {
         dir: &a.out,
-        every: a.checkpoint_every,
+        every: a.checkpoint_every(),
         resume: a.resume,
     };
     let out = train(Some(ck), &mut on_episode, &mut on_eval)?;

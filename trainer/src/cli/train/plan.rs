@@ -1,25 +1,28 @@
-//! `train`'s flags, checked and resolved into the run they define before any work starts:
-//! flags that do nothing for the chosen learner are refused, defaults are filled in, and the
-//! inputs a run reads (an `--estimator-from` policy) are read.
+//! `train`'s settings (a [`RunSpec`], from flags or a `config.toml`), checked and resolved into
+//! the run they define before any work starts: settings that do nothing for the chosen learner
+//! are refused, defaults are filled in, and the inputs a run reads (an `--estimator-from`
+//! policy) are read.
 
 use std::path::PathBuf;
 
-use clap::Parser;
+use clap::{Parser, ValueEnum};
+use phaserl_export::Variant;
 
 use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::algos::dqn::DqnConfig;
-use crate::cli::args::{AlgoArg, ProtocolArg, VariantArg, parse_estimator, variant_of};
-use crate::cli::train::{ActorCriticArgs, CriticActionArg, TrainArgs};
+use crate::cli::args::{EnvArg, EnvArgs, parse_estimator};
+use crate::cli::train::TrainArgs;
 use crate::cli::{Cli, Command};
 use crate::experiments::branch::{Branch, BranchChange};
 use crate::experiments::locomotion::{self, LocomotionSpec, Protocol};
-use crate::experiments::run::RunSpec;
+use crate::experiments::run::{EnvSpec, GridSpec};
+use crate::experiments::spec::RunSpec;
 use crate::{Error, Result, files::policy_file};
 
 /// What `train` will do.
 pub(super) enum TrainPlan {
     /// DQN or DRQN on a grid world.
-    Grid(RunSpec),
+    Grid(GridSpec),
     /// DDPG or TD3 on a MuJoCo body.
     Locomotion {
         /// The run.
@@ -36,31 +39,78 @@ pub(super) enum TrainPlan {
     },
 }
 
+/// The learner a run names (default dqn).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Algo {
+    Dqn,
+    Drqn,
+    Ddpg,
+    Td3,
+}
+
+fn algo(r: &RunSpec) -> Result<Algo> {
+    match r.algo.as_deref().unwrap_or("dqn") {
+        "dqn" => Ok(Algo::Dqn),
+        "drqn" => Ok(Algo::Drqn),
+        "ddpg" => Ok(Algo::Ddpg),
+        "td3" => Ok(Algo::Td3),
+        other => Err(Error::Usage(format!(
+            "--algo {other:?}: dqn, drqn, ddpg or td3"
+        ))),
+    }
+}
+
+/// The variant `name` and `--k` stand for (the variant checks `k`).
+fn variant_of(name: &str, k: Option<usize>) -> Result<Variant> {
+    name.parse::<Variant>()
+        .and_then(|v| v.with_control_points(k))
+        .map_err(|e| Error::Usage(format!("--variant {name} --k: {e}")))
+}
+
+/// The task a run names: `--env` and its settings.
+fn task(r: &RunSpec) -> Result<EnvArgs> {
+    let name = r
+        .env
+        .as_deref()
+        .ok_or_else(|| Error::Usage("train needs --env TASK (or --branch-from RUN)".into()))?;
+    Ok(EnvArgs {
+        env: EnvArg::from_str(name, false).map_err(|_| {
+            Error::Usage(format!(
+                "--env {name:?}: freeway, wind, hopper-v5 or walker2d-v5"
+            ))
+        })?,
+        setting: r.setting.clone(),
+        p_wind: r.p_wind,
+        directions: r.directions,
+    })
+}
+
 impl TryFrom<&TrainArgs> for TrainPlan {
     type Error = Error;
 
     fn try_from(a: &TrainArgs) -> Result<Self> {
-        if let Some(parent) = &a.branch_from {
-            return branch_plan(a, parent);
+        let r = &a.run;
+        if let Some(parent) = &r.branch_from {
+            return branch_plan(r, parent);
         }
-        if a.steps == Some(0) {
+        if r.steps == Some(0) {
             return Err(Error::Usage(
                 "invalid value '0' for --steps: a run takes at least one step (a branch may \
                  take 0, to write the policy it starts from)"
                     .into(),
             ));
         }
-        if a.task()?.env.body().is_some() || matches!(a.algo, AlgoArg::Ddpg | AlgoArg::Td3) {
-            locomotion_plan(a)
+        if task(r)?.env.body().is_some() || matches!(algo(r)?, Algo::Ddpg | Algo::Td3) {
+            locomotion_plan(r)
         } else {
-            grid_plan(a).map(TrainPlan::Grid)
+            grid_plan(r).map(TrainPlan::Grid)
         }
     }
 }
 
 /// A branch of the run in `dir`: its plan read back from `dir/config.toml` (as `--config`
 /// reads it), its checkpoint opened, then the branch's changes applied.
-fn branch_plan(a: &TrainArgs, dir: &std::path::Path) -> Result<TrainPlan> {
+fn branch_plan(a: &RunSpec, dir: &std::path::Path) -> Result<TrainPlan> {
     let config = dir.join("config.toml");
     if !config.is_file() {
         return Err(Error::Usage(format!(
@@ -81,7 +131,7 @@ fn branch_plan(a: &TrainArgs, dir: &std::path::Path) -> Result<TrainPlan> {
         .into(),
     )?;
     let parent = match Cli::try_parse_from(args).map(|c| c.command) {
-        Ok(Command::Train(p)) if p.branch_from.is_some() => {
+        Ok(Command::Train(p)) if p.run.branch_from.is_some() => {
             return Err(Error::Usage(format!(
                 "--branch-from {}: that run is a branch itself; branch from its parent, or \
                  from a run trained from scratch",
@@ -123,8 +173,7 @@ fn branch_plan(a: &TrainArgs, dir: &std::path::Path) -> Result<TrainPlan> {
             )));
         }
     }
-    let ac = &a.actor_critic;
-    let estimator = match (&ac.estimator, &ac.estimator_from) {
+    let estimator = match (&a.estimator, &a.estimator_from) {
         (Some(e), _) => Some(parse_estimator(e)?),
         (None, Some(path)) => Some(locomotion::derive_estimator(
             parent.parent().body,
@@ -132,16 +181,16 @@ fn branch_plan(a: &TrainArgs, dir: &std::path::Path) -> Result<TrainPlan> {
         )?),
         (None, None) => None,
     };
-    let variant = |v: Option<VariantArg>| v.map(|v| variant_of(v, a.k)).transpose();
+    let variant = |v: &Option<String>| v.as_deref().map(|v| variant_of(v, a.k)).transpose();
     let change = BranchChange {
         steps: a.steps.ok_or_else(|| {
             Error::Usage("--branch-from needs --steps N, the branch's own steps".into())
         })?,
-        variant: variant(a.variant)?,
-        critic_variant: variant(a.critic_variant)?,
+        variant: variant(&a.variant)?,
+        critic_variant: variant(&a.critic_variant)?,
         lr_scale: a.lr_scale.unwrap_or(1.0),
         estimator,
-        threads: ac.threads,
+        threads: a.threads.unwrap_or(1),
     };
     let spec = parent
         .spec(&change)
@@ -153,24 +202,23 @@ fn branch_plan(a: &TrainArgs, dir: &std::path::Path) -> Result<TrainPlan> {
 }
 
 /// DQN or DRQN on a grid world: DDPG's and TD3's flags are refused.
-fn grid_plan(a: &TrainArgs) -> Result<RunSpec> {
-    let ac = &a.actor_critic;
+fn grid_plan(a: &RunSpec) -> Result<GridSpec> {
     if a.critic_variant.is_some() {
         return Err(Error::Usage(
             "--critic-variant is DDPG's and TD3's (add --algo ddpg or td3 and a MuJoCo --env)"
                 .into(),
         ));
     }
-    if ac.protocol.is_some()
-        || ac.estimator.is_some()
-        || ac.estimator_from.is_some()
-        || ac.actor_lr.is_some()
-        || ac.critic_lr.is_some()
-        || ac.tau.is_some()
-        || ac.critic_action.is_some()
-        || ac.eval_every.is_some()
-        || ac.eval_episodes.is_some()
-        || ac.eval_seed.is_some()
+    if a.protocol.is_some()
+        || a.estimator.is_some()
+        || a.estimator_from.is_some()
+        || a.actor_lr.is_some()
+        || a.critic_lr.is_some()
+        || a.tau.is_some()
+        || a.critic_action.is_some()
+        || a.eval_every.is_some()
+        || a.eval_episodes.is_some()
+        || a.eval_seed.is_some()
     {
         return Err(Error::Usage(
             "--protocol, --estimator, --estimator-from, --actor-lr, --critic-lr, --tau, \
@@ -180,12 +228,12 @@ fn grid_plan(a: &TrainArgs) -> Result<RunSpec> {
         ));
     }
     // DDPG and TD3 went to `locomotion_plan`.
-    let (mut dqn, recurrent, frames) = if matches!(a.algo, AlgoArg::Drqn) {
-        (DqnConfig::drqn(), Some(a.dqn.sequence()), 1)
+    let (mut dqn, recurrent, frames) = if algo(a)? == Algo::Drqn {
+        (DqnConfig::drqn(), Some(a.sequence()), 1)
     } else {
         (DqnConfig::default(), None, 3)
     };
-    if recurrent.is_none() && (a.dqn.sequence_length.is_some() || a.dqn.burn_in.is_some()) {
+    if recurrent.is_none() && (a.sequence_length.is_some() || a.burn_in.is_some()) {
         return Err(Error::Usage(
             "--sequence-length and --burn-in are DRQN's (add --algo drqn)".into(),
         ));
@@ -193,11 +241,12 @@ fn grid_plan(a: &TrainArgs) -> Result<RunSpec> {
     if let Some(steps) = a.steps {
         dqn.steps = steps;
     }
-    a.dqn.apply(&mut dqn);
-    Ok(RunSpec {
-        env: a.task()?.spec()?,
-        variant: variant_of(a.variant.unwrap_or(VariantArg::Phase), a.k)?,
-        seed: a.seed,
+    a.apply_dqn(&mut dqn);
+    let env: EnvSpec = task(a)?.spec()?;
+    Ok(GridSpec {
+        env,
+        variant: variant_of(a.variant.as_deref().unwrap_or("phase"), a.k)?,
+        seed: a.seed.unwrap_or(1),
         dqn,
         recurrent,
         frames,
@@ -206,9 +255,7 @@ fn grid_plan(a: &TrainArgs) -> Result<RunSpec> {
 
 /// The evaluation during training that `--eval-every`, `--eval-episodes` and `--eval-seed`
 /// ask for (Table 3's by default).
-fn periodic_eval(
-    ac: &ActorCriticArgs,
-) -> Result<Option<crate::experiments::locomotion::PeriodicEval>> {
+fn periodic_eval(ac: &RunSpec) -> Result<Option<crate::experiments::locomotion::PeriodicEval>> {
     let d = crate::experiments::locomotion_table::PERIODIC_EVAL;
     let every = ac.eval_every.unwrap_or(d.every);
     let episodes = ac.eval_episodes.unwrap_or(d.episodes);
@@ -232,13 +279,13 @@ fn periodic_eval(
 
 /// DDPG or TD3 on a MuJoCo body: DQN's flags are refused, the estimator is resolved (read from
 /// `--estimator-from`'s policy, which must exist already).
-fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
+fn locomotion_plan(a: &RunSpec) -> Result<TrainPlan> {
     let (Some(body), learner) = (
-        a.task()?.env.body(),
-        match a.algo {
-            AlgoArg::Ddpg => Learner::Ddpg,
-            AlgoArg::Td3 => Learner::Td3,
-            AlgoArg::Dqn | AlgoArg::Drqn => {
+        task(a)?.env.body(),
+        match algo(a)? {
+            Algo::Ddpg => Learner::Ddpg,
+            Algo::Td3 => Learner::Td3,
+            Algo::Dqn | Algo::Drqn => {
                 return Err(Error::Usage(
                     "the MuJoCo tasks have continuous actions: use --algo ddpg or td3".into(),
                 ));
@@ -249,15 +296,14 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
             "DDPG and TD3 train on the MuJoCo tasks: --env hopper-v5 or walker2d-v5".into(),
         ));
     };
-    let d = &a.dqn;
-    if d.lr.is_some()
-        || d.target_period.is_some()
-        || d.epsilon_decay.is_some()
-        || d.epsilon_end.is_some()
-        || d.updates_per_step.is_some()
-        || d.huber
-        || d.sequence_length.is_some()
-        || d.burn_in.is_some()
+    if a.lr.is_some()
+        || a.target_period.is_some()
+        || a.epsilon_decay.is_some()
+        || a.epsilon_end.is_some()
+        || a.updates_per_step.is_some()
+        || a.huber.is_some()
+        || a.sequence_length.is_some()
+        || a.burn_in.is_some()
     {
         return Err(Error::Usage(
             "that flag is DQN's; DDPG and TD3 take --actor-lr, --critic-lr, --tau, --batch, \
@@ -265,21 +311,9 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
                 .into(),
         ));
     }
-    let ac = &a.actor_critic;
     let mut config = ActorCriticConfig::of(learner);
-    config.batch = d.batch.unwrap_or(config.batch);
-    config.learning_starts = d.learning_starts.unwrap_or(config.learning_starts);
-    config.nets.gamma = d.gamma.unwrap_or(config.nets.gamma);
-    config.nets.actor_lr = ac.actor_lr.unwrap_or(config.nets.actor_lr);
-    config.nets.critic_lr = ac.critic_lr.unwrap_or(config.nets.critic_lr);
-    config.nets.tau = ac.tau.unwrap_or(config.nets.tau);
-    if let Some(c) = ac.critic_action {
-        config.nets.critic_action = match c {
-            CriticActionArg::FirstLayer => crate::algos::ddpg::CriticAction::FirstLayer,
-            CriticActionArg::Input => crate::algos::ddpg::CriticAction::Input,
-        };
-    }
-    let estimator = match (&ac.estimator, &ac.estimator_from) {
+    a.apply_actor_critic(&mut config)?;
+    let estimator = match (&a.estimator, &a.estimator_from) {
         (Some(e), _) => Some(parse_estimator(e)?),
         (None, Some(path)) => {
             if !path.exists() {
@@ -298,14 +332,16 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
         }
         (None, None) => None,
     };
-    let protocol = match ac.protocol.unwrap_or(ProtocolArg::S) {
-        ProtocolArg::S => Protocol::Short,
-        ProtocolArg::L => Protocol::Long,
-        ProtocolArg::Ft => Protocol::FineTune,
+    let protocol = match a.protocol.as_deref().unwrap_or("s") {
+        "s" => Protocol::Short,
+        "l" => Protocol::Long,
+        "ft" => Protocol::FineTune,
+        other => return Err(Error::Usage(format!("--protocol {other:?}: s, l or ft"))),
     };
-    let variant = variant_of(a.variant.unwrap_or(VariantArg::Phase), a.k)?;
+    let variant = variant_of(a.variant.as_deref().unwrap_or("phase"), a.k)?;
     let critic_variant = a
         .critic_variant
+        .as_deref()
         .map(|v| variant_of(v, a.k))
         .transpose()?
         .filter(|&c| c != variant);
@@ -317,15 +353,15 @@ fn locomotion_plan(a: &TrainArgs) -> Result<TrainPlan> {
         short_steps: a
             .steps
             .unwrap_or(crate::experiments::locomotion_table::SHORT_STEPS),
-        seed: a.seed,
+        seed: a.seed.unwrap_or(1),
         estimator,
         config,
-        threads: ac.threads,
-        eval: periodic_eval(ac)?,
+        threads: a.threads.unwrap_or(1),
+        eval: periodic_eval(a)?,
     };
     Ok(TrainPlan::Locomotion {
         spec,
         // clap refuses --estimator with --estimator-from.
-        estimator_from: ac.estimator_from.clone(),
+        estimator_from: a.estimator_from.clone(),
     })
 }

@@ -1,11 +1,12 @@
-//! `OUT/config.toml`: the run's whole plan as the flags `--config` reads back.
+//! `OUT/config.toml`: the run's whole plan, as a [`RunSpec`] with every value it used, which
+//! `--config` reads back.
 
 use phaserl_export::Variant;
 
-use super::super::config::RunConfig;
 use super::plan::TrainPlan;
 use crate::Result;
 use crate::cli::train::TrainArgs;
+use crate::experiments::spec::{RunSpec, actor_critic_note, dqn_note};
 
 /// Writes `OUT/config.toml`, unless a resumed run's folder has one already (a resumed run's
 /// flags are the first run's, or its checkpoint refuses them: the file stays as it was).
@@ -13,29 +14,38 @@ pub(super) fn write_config(a: &TrainArgs, plan: &TrainPlan) -> Result<()> {
     if a.resume && a.out.join("config.toml").exists() {
         return Ok(());
     }
-    match plan {
+    let (spec, note) = match plan {
         TrainPlan::Grid(spec) => grid_config(spec, a)?,
         TrainPlan::Locomotion { spec, .. } => locomotion_config(spec, a)?,
         TrainPlan::Branch { spec, parent } => branch_config(spec, parent, a),
+    };
+    spec.write_config(&a.out, &note)
+}
+
+/// What every run's configuration starts with: the task, the learner, the variant, the seed;
+/// then `rest`.
+fn common_config(
+    a: &TrainArgs,
+    algo: &str,
+    variant: &Variant,
+    seed: u64,
+    rest: RunSpec,
+) -> RunSpec {
+    RunSpec {
+        env: a.run.env.clone(),
+        algo: Some(algo.into()),
+        variant: Some(variant.name().into()),
+        k: control_points(variant),
+        seed: Some(seed),
+        ..rest
     }
-    .write(&a.out)
 }
 
-/// What every run's configuration starts with: the task, the learner, the variant, the seed.
-fn common_config(a: &TrainArgs, algo: &str, variant: &Variant, seed: u64) -> Result<RunConfig> {
-    let mut c = RunConfig::new();
-    c.string("env", a.task()?.env.name())
-        .string("algo", algo)
-        .string("variant", variant.name());
-    control_points(&mut c, variant);
-    c.integer("seed", seed);
-    Ok(c)
-}
-
-/// `k = N` for a phase variant.
-fn control_points(c: &mut RunConfig, variant: &Variant) {
-    if let Variant::Functioned { control_points } = *variant {
-        c.integer("k", u64::from(control_points));
+/// `k` for a phase variant.
+fn control_points(variant: &Variant) -> Option<usize> {
+    match *variant {
+        Variant::Functioned { control_points } => Some(usize::from(control_points)),
+        _ => None,
     }
 }
 
@@ -53,126 +63,101 @@ fn branch_config(
     spec: &crate::experiments::locomotion::LocomotionSpec,
     parent: &crate::experiments::branch::Branch,
     a: &TrainArgs,
-) -> RunConfig {
-    let mut c = RunConfig::new();
-    c.string("branch-from", &parent.dir().display().to_string())
-        .integer("parent-step", parent.step())
-        .string("parent-crc32", &format!("{:08x}", parent.checksum()))
-        .integer("steps", spec.total_steps() - parent.step())
-        .string("variant", spec.variant.name())
-        .string("critic-variant", spec.critic().name());
+) -> (RunSpec, String) {
     // One `k` serves both (a phase actor's, else a phase critic's).
     let phase = [spec.variant, spec.critic()]
         .into_iter()
         .find(|v| matches!(v, Variant::Functioned { .. }));
-    if let Some(v) = phase {
-        control_points(&mut c, &v);
-    }
-    c.float("lr-scale", a.lr_scale.unwrap_or(1.0));
-    if let (None, Some(e)) = (parent.estimator(), &spec.estimator) {
-        c.string("estimator", &estimator_flag(e));
-    }
     let nets = &spec.config.nets;
-    c.integer("threads", spec.threads as u64)
-        .integer("checkpoint-every", a.checkpoint_every)
-        .comment(&format!(
-            "The parent: {}, at step {} of its run ({}). The branch: {} steps in all, actor-lr \
-             {} and critic-lr {}, estimator {:?}.",
-            parent.dir().display(),
-            parent.step(),
-            parent.parent().identity(),
-            spec.total_steps(),
-            nets.actor_lr,
-            nets.critic_lr,
-            spec.estimator
-        ));
-    c
+    let settings = RunSpec {
+        branch_from: Some(parent.dir().to_path_buf()),
+        parent_step: Some(parent.step()),
+        parent_crc32: Some(format!("{:08x}", parent.checksum())),
+        steps: Some(spec.total_steps() - parent.step()),
+        variant: Some(spec.variant.name().into()),
+        critic_variant: Some(spec.critic().name().into()),
+        k: phase.as_ref().and_then(control_points),
+        lr_scale: Some(a.run.lr_scale.unwrap_or(1.0)),
+        estimator: match (parent.estimator(), &spec.estimator) {
+            (None, Some(e)) => Some(estimator_flag(e)),
+            _ => None,
+        },
+        threads: Some(spec.threads),
+        checkpoint_every: Some(a.checkpoint_every()),
+        ..RunSpec::default()
+    };
+    let fixed = format!(
+        "The parent: {}, at step {} of its run ({}). The branch: {} steps in all, actor-lr {} \
+         and critic-lr {}, estimator {:?}.",
+        parent.dir().display(),
+        parent.step(),
+        parent.parent().identity(),
+        spec.total_steps(),
+        nets.actor_lr,
+        nets.critic_lr,
+        spec.estimator
+    );
+    (settings, fixed)
 }
 
 /// `OUT/config.toml` for a DQN or DRQN run.
-fn grid_config(spec: &crate::experiments::run::RunSpec, a: &TrainArgs) -> Result<RunConfig> {
+fn grid_config(
+    spec: &crate::experiments::run::GridSpec,
+    a: &TrainArgs,
+) -> Result<(RunSpec, String)> {
     use crate::experiments::run::EnvSpec;
-    let mut c = common_config(a, spec.algorithm(), &spec.variant, spec.seed)?;
+    let d = &spec.dqn;
+    let mut c = RunSpec {
+        sequence_length: spec.recurrent.as_ref().map(|r| r.length),
+        burn_in: spec.recurrent.as_ref().map(|r| r.burn_in),
+        checkpoint_every: Some(a.checkpoint_every()),
+        ..common_config(
+            a,
+            spec.algorithm(),
+            &spec.variant,
+            spec.seed,
+            RunSpec::of_dqn(d),
+        )
+    };
     match &spec.env {
-        EnvSpec::Freeway { setting } => {
-            c.string("setting", setting.as_str());
-        }
+        EnvSpec::Freeway { setting } => c.setting = Some(setting.as_str().into()),
         EnvSpec::Wind { p_wind, directions } => {
-            c.float("p-wind", p_wind)
-                .integer("directions", u64::from(*directions));
+            c.p_wind = Some(*p_wind);
+            c.directions = Some(*directions);
         }
+        #[cfg(feature = "mujoco")]
         EnvSpec::Locomotion { .. } => {}
     }
-    let d = &spec.dqn;
-    c.integer("steps", d.steps)
-        .float("lr", d.lr)
-        .float("gamma", d.gamma)
-        .integer("batch", d.batch as u64)
-        .integer("target-period", d.target_period)
-        .integer("epsilon-decay", d.epsilon_decay)
-        .float("epsilon-end", d.epsilon_end)
-        .integer("learning-starts", d.learning_starts)
-        .integer("updates-per-step", u64::from(d.updates_per_step))
-        .flag("huber", d.huber);
-    if let Some(r) = &spec.recurrent {
-        c.integer("sequence-length", r.length as u64)
-            .integer("burn-in", r.burn_in as u64);
-    }
-    c.integer("checkpoint-every", a.checkpoint_every)
-        .comment(&format!(
-            "Fixed for {} (no flag): hidden {:?}, replay {}, epsilon from {}, {} frame(s).",
-            spec.algorithm(),
-            d.hidden,
-            d.replay,
-            d.epsilon_start,
-            spec.frames
-        ));
-    Ok(c)
+    Ok((c, dqn_note(spec.algorithm(), d, spec.frames)))
 }
 
 /// `OUT/config.toml` for a DDPG or TD3 run.
 fn locomotion_config(
     spec: &crate::experiments::locomotion::LocomotionSpec,
     a: &TrainArgs,
-) -> Result<RunConfig> {
+) -> Result<(RunSpec, String)> {
     let config = &spec.config;
-    let mut c = common_config(a, config.learner.name(), &spec.variant, spec.seed)?;
-    if let Some(v) = spec.critic_variant {
-        c.string("critic-variant", v.name());
-    }
-    c.string("protocol", spec.protocol.name())
-        .integer("steps", spec.short_steps);
-    if let Some(e) = &spec.estimator {
-        c.string("estimator", &estimator_flag(e));
-    }
-    let nets = &config.nets;
-    c.float("actor-lr", nets.actor_lr)
-        .float("critic-lr", nets.critic_lr)
-        .float("tau", nets.tau)
-        .float("gamma", nets.gamma)
-        .integer("batch", config.batch as u64)
-        .integer("learning-starts", config.learning_starts)
-        .string("critic-action", nets.critic_action.name());
-    match &spec.eval {
-        Some(e) => c
-            .integer("eval-every", e.every)
-            .integer("eval-episodes", e.episodes as u64)
-            .integer("eval-seed", e.seed),
-        None => c.integer("eval-every", 0),
+    let (every, episodes, seed) = match &spec.eval {
+        Some(e) => (e.every, Some(e.episodes), Some(e.seed)),
+        None => (0, None, None),
     };
-    c.integer("threads", spec.threads as u64)
-        .integer("checkpoint-every", a.checkpoint_every)
-        .comment(&format!(
-            "Fixed for {} (no flag): hidden {:?}, replay {}, exploration {:?}, twin critics {}, \
-             policy delay {}, target noise {} clipped to {}.",
+    let c = RunSpec {
+        critic_variant: spec.critic_variant.map(|v| v.name().into()),
+        protocol: Some(spec.protocol.name().into()),
+        steps: Some(spec.short_steps),
+        estimator: spec.estimator.as_ref().map(estimator_flag),
+        eval_every: Some(every),
+        eval_episodes: episodes,
+        eval_seed: seed,
+        threads: Some(spec.threads),
+        checkpoint_every: Some(a.checkpoint_every()),
+        ..common_config(
+            a,
             config.learner.name(),
-            nets.hidden,
-            config.replay,
-            config.exploration,
-            nets.twin_critics,
-            nets.policy_delay,
-            nets.target_noise,
-            nets.target_noise_clip
-        ));
-    Ok(c)
+            &spec.variant,
+            spec.seed,
+            RunSpec::of_actor_critic(config),
+        )
+    };
+    Ok((c, actor_critic_note(config)))
 }

@@ -17,7 +17,8 @@ use phaserl_runtime::Policy;
 use serde::{Deserialize, Serialize};
 
 use super::eval::{EvalStats, evaluate};
-use super::run::{self, EnvSpec, GRID_FRAME, RunSpec};
+use super::run::{self, EnvSpec, GRID_FRAME, GridSpec};
+use super::spec::RunSpec;
 use crate::algos::dqn::DqnConfig;
 use crate::algos::drqn::SequenceConfig;
 use crate::envs::{EVAL_START, FreewaySetting, NamedSetting};
@@ -55,7 +56,7 @@ impl Family {
     }
 
     /// The family of a run.
-    pub fn of(spec: &RunSpec) -> Family {
+    pub fn of(spec: &GridSpec) -> Family {
         match spec.recurrent {
             Some(_) => Family::Recurrent,
             None => Family::FeedForward,
@@ -128,7 +129,7 @@ pub struct PlannedRun {
     /// The row it belongs to (a Freeway setting or a `p_wind`).
     pub row: usize,
     /// What it trains.
-    pub spec: RunSpec,
+    pub spec: GridSpec,
     /// Its folder, relative to the sweep's folder.
     pub folder: PathBuf,
 }
@@ -187,7 +188,7 @@ impl Table {
                             .join(format!("seed{seed}"));
                         runs.push(PlannedRun {
                             row,
-                            spec: RunSpec {
+                            spec: GridSpec {
                                 env: env.clone(),
                                 variant,
                                 seed,
@@ -298,30 +299,37 @@ pub fn execute_all(
 pub fn command_line(exe: &str, dir: &Path, planned: &PlannedRun, episodes: usize) -> String {
     let folder = dir.join(&planned.folder);
     let s = &planned.spec;
-    let task = match &s.env {
-        EnvSpec::Freeway { setting } => format!("--env freeway --setting {setting}"),
+    let mut task = RunSpec::default();
+    match &s.env {
+        EnvSpec::Freeway { setting } => {
+            task.env = Some("freeway".into());
+            task.setting = Some(setting.as_str().into());
+        }
         EnvSpec::Wind { p_wind, directions } => {
-            format!("--env wind --p-wind {p_wind} --directions {directions}")
+            task.env = Some("wind".into());
+            task.p_wind = Some(*p_wind);
+            task.directions = Some(*directions);
         }
         #[cfg(feature = "mujoco")]
-        EnvSpec::Locomotion { body } => format!("--env {}", body.name()),
-    };
-    let f = folder.display();
+        EnvSpec::Locomotion { body } => task.env = Some(body.name().into()),
+    }
     let base = match s.recurrent {
         Some(_) => DqnConfig::drqn(),
         None => DqnConfig::default(),
     };
-    let lr = if s.dqn.lr == base.lr {
-        String::new()
-    } else {
-        format!(" --lr {}", s.dqn.lr)
+    let settings = RunSpec {
+        algo: Some(s.algorithm().into()),
+        variant: Some(s.variant.name().into()),
+        seed: Some(s.seed),
+        steps: Some(s.dqn.steps),
+        lr: (s.dqn.lr != base.lr).then_some(s.dqn.lr),
+        ..task.clone()
     };
+    let f = folder.display();
     format!(
-        "{exe} train {task} --algo {} --variant {} --seed {} --steps {}{lr} --quiet --out {f} && {exe} eval {f}/policy.phrl {task} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
-        s.algorithm(),
-        s.variant.name(),
-        s.seed,
-        s.dqn.steps,
+        "{exe} train {} --quiet --out {f} && {exe} eval {f}/policy.phrl {} --episodes {episodes} --start {},{} --seed {EVAL_SEED} --json --out {f}/eval.json",
+        settings.to_shell(),
+        task.to_shell(),
         EVAL_START.0,
         EVAL_START.1,
     )

@@ -33,6 +33,7 @@ use crate::experiments::eval::evaluate;
 use crate::experiments::grid_tables::EvalRecord;
 use crate::experiments::locomotion::{self, LocomotionSpec, PeriodicEval, Protocol};
 use crate::experiments::run::{Checkpointing, EnvSpec};
+use crate::experiments::spec::RunSpec;
 use crate::files::policy_file;
 
 /// The short budget S in environment steps (L is four times this): where DDPG and TD3 start to
@@ -331,30 +332,28 @@ impl Sweep {
         let q = |p: &Path| shell_quote(&p.display().to_string());
         let f = q(&folder);
         let exe = shell_quote(exe);
-        let mut extra = String::new();
-        if let Some(s) = self.threshold_source(dir, p) {
-            let _ = write!(extra, " --estimator-from {}", q(&s));
-        }
-        if let Some(c) = p.column.critic_action {
-            let _ = write!(extra, " --critic-action {}", c.name());
-        }
+        let settings = RunSpec {
+            env: Some(p.body.name().into()),
+            algo: Some(self.learner.name().into()),
+            variant: Some(p.column.variant.name().into()),
+            protocol: Some(p.column.protocol.name().into()),
+            steps: Some(p.column.steps_flag(self.short_steps)),
+            seed: Some(p.seed),
+            estimator_from: self.threshold_source(dir, p),
+            critic_action: p.column.critic_action.map(|c| c.name().into()),
+            eval_every: Some(self.periodic.every),
+            eval_episodes: Some(self.periodic.episodes),
+            eval_seed: Some(self.periodic.seed),
+            checkpoint_every: Some(CHECKPOINT_EVERY),
+            ..RunSpec::default()
+        };
         format!(
-            "test -f {done} || {{ {exe} train --env {body} --algo {algo} --variant {variant} \
-             --protocol {protocol} --steps {steps} --seed {seed}{extra} --eval-every {every} \
-             --eval-episodes {eval_episodes} --eval-seed {eval_seed} --checkpoint-every \
-             {CHECKPOINT_EVERY} --out {f} --quiet --resume && {exe} eval {policy} --env {body} \
-             --episodes {episodes} --seed {EVAL_SEED} --json --out {done}; }}",
+            "test -f {done} || {{ {exe} train {settings} --out {f} --quiet --resume && {exe} eval \
+             {policy} --env {body} --episodes {episodes} --seed {EVAL_SEED} --json --out {done}; }}",
+            settings = settings.to_shell(),
             done = q(&folder.join("eval.json")),
             policy = q(&folder.join("policy.phrl")),
             body = p.body.name(),
-            variant = p.column.variant.name(),
-            algo = self.learner.name(),
-            protocol = p.column.protocol.name(),
-            steps = p.column.steps_flag(self.short_steps),
-            seed = p.seed,
-            every = self.periodic.every,
-            eval_episodes = self.periodic.episodes,
-            eval_seed = self.periodic.seed,
             episodes = self.eval_episodes,
         )
     }
