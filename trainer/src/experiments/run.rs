@@ -364,3 +364,27 @@ impl Drop for RunFolder {
         let _ = std::fs::remove_file(&self.lock);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::files::checkpoint;
+
+    #[test]
+    fn resume_removes_a_killed_writes_temporary() {
+        let dir = std::env::temp_dir().join(format!("phaserl-ck-tmp-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        checkpoint::save(&dir, "run", &1u8).unwrap();
+        let stale = dir.join(format!(".{}.tmp4242", checkpoint::FILE));
+        std::fs::write(&stale, b"half").unwrap();
+        let resume = Checkpointing {
+            dir: &dir,
+            every: 1,
+            resume: true,
+        };
+        assert!(resume.resuming());
+        assert!(!stale.exists());
+        assert_eq!(checkpoint::load::<u8>(&dir, "run").unwrap(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

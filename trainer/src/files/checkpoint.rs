@@ -177,21 +177,4 @@ mod tests {
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
-
-    #[test]
-    fn resume_removes_a_killed_writes_temporary() {
-        let dir = folder("tmp");
-        save(&dir, "run", &1u8).unwrap();
-        let stale = dir.join(format!(".{FILE}.tmp4242"));
-        std::fs::write(&stale, b"half").unwrap();
-        let resume = crate::experiments::run::Checkpointing {
-            dir: &dir,
-            every: 1,
-            resume: true,
-        };
-        assert!(resume.resuming());
-        assert!(!stale.exists());
-        assert_eq!(load::<u8>(&dir, "run").unwrap(), 1);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
 }
