@@ -30,6 +30,11 @@ class _Grid(gym.Env):
         self.observation_space = spaces.Box(0.0, 1.0, shape=(dim,), dtype=np.float32)
         self.action_space = spaces.Discrete(self._world.actions)
 
+    def __repr__(self) -> str:
+        given = {k: v for k, v in self.task().items() if k != "env" and v is not None}
+        settings = ", ".join(f"{k}={v!r}" for k, v in given.items())
+        return f"{type(self).__name__}({settings}, frames={self.frames})"
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None and seed < 0:

@@ -85,17 +85,26 @@ class _Adapter:
         return self._obs(obs), float(reward), bool(terminated), bool(truncated), self._phase_of(obs, info)
 
 
-@dataclass
+@dataclass(repr=False)
 class TrainResult:
     """A finished run: the policy (loaded in the runtime), its bytes, every training episode
     (``episode``, ``env_step``, ``start_phase``, ``steps``, ``return``), the run folder if
-    one was written, and the wall time in seconds."""
+    one was written, and the wall time in seconds. Its repr names the folder, the policy's
+    shape, the episodes and the time, never the bytes (megabytes for an actor)."""
 
     policy: Policy
     policy_bytes: bytes
     episodes: list[dict] = field(repr=False)
     out: Path | None
     seconds: float
+
+    def __repr__(self) -> str:
+        out = "no folder" if self.out is None else f"out={os.fspath(self.out)!r}"
+        return (
+            f"<phaserl.TrainResult {out} policy={self.policy!r} "
+            f"({len(self.policy_bytes)} bytes) episodes={len(self.episodes)} "
+            f"seconds={self.seconds:.1f}>"
+        )
 
 
 def _progress_printer(steps: int) -> Callable[[dict], None]:
