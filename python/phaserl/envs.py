@@ -16,13 +16,39 @@ from gymnasium import spaces
 from ._phaserl import GridWorld
 
 
-class _Grid(gym.Env):
-    """A grid world: ``Discrete(5)`` moves, a ``Box`` of float32 observations."""
+# A cell's colour in ``rgb_array`` frames, and its size in pixels.
+_COLOURS = {
+    "A": (220, 40, 40),
+    "#": (60, 60, 60),
+    "1": (40, 160, 60),
+    "2": (40, 90, 200),
+    ".": (235, 235, 235),
+}
+_CELL = 16
 
-    metadata = {"render_modes": []}
+
+class _Grid(gym.Env):
+    """A grid world: ``Discrete(5)`` moves, a ``Box`` of float32 observations.
+
+    ``render_mode="ansi"`` renders the grid as text, the top row (the goals' row) first: ``A``
+    the agent, ``#`` an obstacle, ``1`` and ``2`` the goals, ``.`` a free cell.
+    ``render_mode="rgb_array"`` renders the same picture as an RGB image, 16 pixels a cell.
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
     _kind = ""
 
-    def __init__(self, *, start: tuple[int, int] | None = None, frames: int = 1, **world: Any):
+    def __init__(
+        self,
+        *,
+        start: tuple[int, int] | None = None,
+        frames: int = 1,
+        render_mode: str | None = None,
+        **world: Any,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: ansi, rgb_array or None")
+        self.render_mode = render_mode
         self._world = GridWorld(self._kind, start=start, frames=frames, **world)
         self.frames = frames
         dim = self._world.observation_dim
@@ -34,6 +60,18 @@ class _Grid(gym.Env):
         given = {k: v for k, v in self.task().items() if k != "env" and v is not None}
         settings = ", ".join(f"{k}={v!r}" for k, v in given.items())
         return f"{type(self).__name__}({settings}, frames={self.frames})"
+
+    def render(self):
+        """The current frame in the ``render_mode`` the environment was made with (``None``
+        without one)."""
+        if self.render_mode is None:
+            return None
+        text = self._world.text_frame()
+        if self.render_mode == "ansi":
+            return text
+        rows = text.splitlines()
+        image = np.array([[_COLOURS[c] for c in row] for row in rows], dtype=np.uint8)
+        return np.kron(image, np.ones((_CELL, _CELL, 1), dtype=np.uint8))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

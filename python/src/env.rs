@@ -78,6 +78,12 @@ impl GridWorld {
         self.actions
     }
 
+    /// The grid as text, the top row first: `A` the agent, `#` an obstacle, `1` and `2` the
+    /// goals, `.` a free cell (the trainer's own picture of its state).
+    fn text_frame(&self) -> Option<String> {
+        self.env.text_frame()
+    }
+
     /// Starts an episode: `(observation, phase)`. With `seed`, the world starts afresh (its
     /// clock at 0, its random source seeded), as `phaserl eval --seed` builds it. Without one,
     /// the world goes on: the clock keeps running across episodes, as in the paper's worlds

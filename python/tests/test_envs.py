@@ -70,3 +70,50 @@ def test_bad_arguments():
     env.reset(seed=1)
     with pytest.raises(ValueError, match="not in"):
         env.step(7)
+
+
+@pytest.mark.parametrize("env_id", ["phaserl/FreewayOnRamp-v0", "phaserl/FlyingWithWind-v0"])
+@pytest.mark.parametrize("mode", ["ansi", "rgb_array"])
+def test_render_modes_pass_check_env(env_id, mode):
+    env = gym.make(env_id, render_mode=mode)
+    assert mode in env.metadata["render_modes"]
+    check_env(env.unwrapped)
+    env.reset(seed=4)
+    frame = env.render()
+    if mode == "ansi":
+        rows = frame.splitlines()
+        assert len(rows) == 12 and all(len(r) == 12 for r in rows), frame
+        assert frame.count("A") == 1 and frame.count("#") == 4, frame
+        assert rows[0][0] == "1" and rows[0][-1] == "2", frame
+    else:
+        assert frame.dtype == np.uint8 and frame.shape == (12 * 16, 12 * 16, 3)
+    # The picture follows the agent: a step that moves it changes the frame.
+    def key(f):
+        return f if isinstance(f, str) else f.tobytes()
+
+    frames = {key(env.render())}
+    for a in range(5):
+        env.step(a)
+        frames.add(key(env.render()))
+    assert len(frames) > 1
+
+
+def test_gymnasium_imports_phaserl_itself_with_the_module_prefix():
+    """In a fresh interpreter, with no import of phaserl: Gymnasium 1.x reads no plugin entry
+    points, and its own way to reach a package's environments is `module:id`, which imports
+    the module before looking the id up."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium as gym\n"
+        "env = gym.make('phaserl:phaserl/FreewayOnRamp-v0', render_mode='ansi')\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "check_env(env.unwrapped)\n"
+        "env.reset(seed=1)\n"
+        "print(env.render().count('A'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "1"
+

@@ -221,6 +221,28 @@ impl Grid {
         self.write_obs();
     }
 
+    /// The grid as text, the top row (the goals' row) first: `A` the agent, `#` an obstacle,
+    /// `1` and `2` the goals, `.` a free cell.
+    fn text(&self) -> String {
+        let mut text = String::new();
+        for y in (0..self.cfg.height).rev() {
+            for x in 0..self.cfg.width {
+                let c = if (x, y) == self.agent {
+                    'A'
+                } else if !self.free((x, y)) {
+                    '#'
+                } else if let Some(i) = self.cfg.goals.iter().position(|&g| g == (x, y)) {
+                    if i == 0 { '1' } else { '2' }
+                } else {
+                    '.'
+                };
+                text.push(c);
+            }
+            text.push('\n');
+        }
+        text
+    }
+
     fn write_obs(&mut self) {
         let scale = 1.0 / (self.cfg.width.max(self.cfg.height) - 1) as f32;
         self.obs[0] = self.agent.0 as f32 * scale;
@@ -399,6 +421,9 @@ impl FreewayOnRamp {
 }
 
 impl Environment for FreewayOnRamp {
+    fn text_frame(&self) -> Option<String> {
+        Some(self.grid.text())
+    }
     fn observation_dim(&self) -> usize {
         self.grid.obs.len()
     }
@@ -495,6 +520,9 @@ impl FlyingWithWind {
 }
 
 impl Environment for FlyingWithWind {
+    fn text_frame(&self) -> Option<String> {
+        Some(self.grid.text())
+    }
     fn observation_dim(&self) -> usize {
         self.grid.obs.len()
     }

@@ -75,6 +75,11 @@ pub trait Environment {
     fn take_error(&mut self) -> Option<crate::Error> {
         None
     }
+    /// A text picture of the current state, a line per grid row from the top, for a viewer
+    /// (Gymnasium's `render`); `None` for an environment without one.
+    fn text_frame(&self) -> Option<String> {
+        None
+    }
 }
 
 /// `Err` with the error `env` met in its last reset or step, if it met one.
@@ -120,5 +125,8 @@ impl<E: Environment + ?Sized> Environment for Box<E> {
     }
     fn take_error(&mut self) -> Option<crate::Error> {
         (**self).take_error()
+    }
+    fn text_frame(&self) -> Option<String> {
+        (**self).text_frame()
     }
 }

@@ -55,6 +55,9 @@ impl<E: Environment> Environment for FrameStack<E> {
     fn phase(&self) -> f32 {
         self.env.phase()
     }
+    fn text_frame(&self) -> Option<String> {
+        self.env.text_frame()
+    }
     fn step(&mut self, action: Action<'_>) -> Step {
         let step = self.env.step(action);
         let d = self.env.observation_dim();

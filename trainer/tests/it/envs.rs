@@ -245,3 +245,25 @@ fn same_seed_same_episodes() {
     };
     assert_eq!(run(), run());
 }
+
+/// The text frame is the observation drawn: the agent and every obstacle where the observation
+/// puts them, the goals in the top corners; a frame stack draws its newest frame.
+#[test]
+fn the_text_frame_draws_the_observation() {
+    let mut env = FrameStack::new(freeway(Some((5, 0)), "8:8,pi:0"), 3);
+    env.reset(Some(1));
+    for step in 0..20 {
+        let text = env.text_frame().unwrap();
+        let rows: Vec<&str> = text.lines().collect();
+        assert_eq!(rows.len(), 12);
+        let at = |(x, y): (i32, i32)| rows[(11 - y) as usize].as_bytes()[x as usize] as char;
+        let drawn = cells(&env.observation()[..10]);
+        assert_eq!(at(drawn[0]), 'A', "step {step}\n{text}");
+        for &o in &drawn[1..] {
+            assert_eq!(at(o), '#', "step {step}\n{text}");
+        }
+        assert_eq!((at((0, 11)), at((11, 11))), ('1', '2'), "{text}");
+        assert_eq!(text.matches('#').count(), 4);
+        env.step(mv(Move::ALL[step % 5]));
+    }
+}
