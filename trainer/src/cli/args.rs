@@ -54,8 +54,12 @@ impl From<VariantArg> for Variant {
 
 /// The phase variant `--variant` and `--k` stand for (the variant checks `k`).
 pub(super) fn variant_of(v: VariantArg, k: Option<usize>) -> Result<Variant> {
-    Variant::from(v)
-        .with_control_points(k)
+    with_control_points(Variant::from(v), k)
+}
+
+/// `v` with `--k` control points, refused in the flag's words where `k` does not fit it.
+pub(super) fn with_control_points(v: Variant, k: Option<usize>) -> Result<Variant> {
+    v.with_control_points(k)
         .map_err(|e| Error::Usage(format!("--k: {e}")))
 }
 

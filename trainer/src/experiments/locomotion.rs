@@ -62,6 +62,13 @@ impl Protocol {
         }
     }
 
+    /// The protocol [`Self::name`] names.
+    pub fn named(name: &str) -> Option<Self> {
+        [Protocol::Short, Protocol::Long, Protocol::FineTune]
+            .into_iter()
+            .find(|p| p.name() == name)
+    }
+
     /// Environment steps in all, for a short budget of `short` steps.
     pub fn total_steps(self, short: u64) -> u64 {
         match self {

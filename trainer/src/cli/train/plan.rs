@@ -10,7 +10,7 @@ use phaserl_export::Variant;
 
 use crate::algos::actor_critic::{ActorCriticConfig, Learner};
 use crate::algos::dqn::DqnConfig;
-use crate::cli::args::{EnvArg, EnvArgs, parse_estimator};
+use crate::cli::args::{AlgoArg, EnvArg, EnvArgs, parse_estimator, with_control_points};
 use crate::cli::train::TrainArgs;
 use crate::cli::{Cli, Command};
 use crate::experiments::branch::{Branch, BranchChange};
@@ -39,32 +39,19 @@ pub(super) enum TrainPlan {
     },
 }
 
-/// The learner a run names (default dqn).
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Algo {
-    Dqn,
-    Drqn,
-    Ddpg,
-    Td3,
-}
-
-fn algo(r: &RunSpec) -> Result<Algo> {
-    match r.algo.as_deref().unwrap_or("dqn") {
-        "dqn" => Ok(Algo::Dqn),
-        "drqn" => Ok(Algo::Drqn),
-        "ddpg" => Ok(Algo::Ddpg),
-        "td3" => Ok(Algo::Td3),
-        other => Err(Error::Usage(format!(
-            "--algo {other:?}: dqn, drqn, ddpg or td3"
-        ))),
-    }
+/// The learner a run names (default dqn), as `reproduce --algo` names it.
+fn algo(r: &RunSpec) -> Result<AlgoArg> {
+    let name = r.algo.as_deref().unwrap_or("dqn");
+    AlgoArg::from_str(name, false)
+        .map_err(|_| Error::Usage(format!("--algo {name:?}: dqn, drqn, ddpg or td3")))
 }
 
 /// The variant `name` and `--k` stand for (the variant checks `k`).
 fn variant_of(name: &str, k: Option<usize>) -> Result<Variant> {
-    name.parse::<Variant>()
-        .and_then(|v| v.with_control_points(k))
-        .map_err(|e| Error::Usage(format!("--variant {name} --k: {e}")))
+    let v = name
+        .parse::<Variant>()
+        .map_err(|e| Error::Usage(format!("--variant {name:?}: {e}")))?;
+    with_control_points(v, k)
 }
 
 /// The task a run names: `--env` and its settings.
@@ -100,7 +87,7 @@ impl TryFrom<&TrainArgs> for TrainPlan {
                     .into(),
             ));
         }
-        if task(r)?.env.body().is_some() || matches!(algo(r)?, Algo::Ddpg | Algo::Td3) {
+        if task(r)?.env.body().is_some() || matches!(algo(r)?, AlgoArg::Ddpg | AlgoArg::Td3) {
             locomotion_plan(r)
         } else {
             grid_plan(r).map(TrainPlan::Grid)
@@ -228,7 +215,7 @@ fn grid_plan(a: &RunSpec) -> Result<GridSpec> {
         ));
     }
     // DDPG and TD3 went to `locomotion_plan`.
-    let (mut dqn, recurrent, frames) = if algo(a)? == Algo::Drqn {
+    let (mut dqn, recurrent, frames) = if matches!(algo(a)?, AlgoArg::Drqn) {
         (DqnConfig::drqn(), Some(a.sequence()), 1)
     } else {
         (DqnConfig::default(), None, 3)
@@ -283,9 +270,9 @@ fn locomotion_plan(a: &RunSpec) -> Result<TrainPlan> {
     let (Some(body), learner) = (
         task(a)?.env.body(),
         match algo(a)? {
-            Algo::Ddpg => Learner::Ddpg,
-            Algo::Td3 => Learner::Td3,
-            Algo::Dqn | Algo::Drqn => {
+            AlgoArg::Ddpg => Learner::Ddpg,
+            AlgoArg::Td3 => Learner::Td3,
+            AlgoArg::Dqn | AlgoArg::Drqn => {
                 return Err(Error::Usage(
                     "the MuJoCo tasks have continuous actions: use --algo ddpg or td3".into(),
                 ));
@@ -332,12 +319,9 @@ fn locomotion_plan(a: &RunSpec) -> Result<TrainPlan> {
         }
         (None, None) => None,
     };
-    let protocol = match a.protocol.as_deref().unwrap_or("s") {
-        "s" => Protocol::Short,
-        "l" => Protocol::Long,
-        "ft" => Protocol::FineTune,
-        other => return Err(Error::Usage(format!("--protocol {other:?}: s, l or ft"))),
-    };
+    let name = a.protocol.as_deref().unwrap_or("s");
+    let protocol = Protocol::named(name)
+        .ok_or_else(|| Error::Usage(format!("--protocol {name:?}: s, l or ft")))?;
     let variant = variant_of(a.variant.as_deref().unwrap_or("phase"), a.k)?;
     let critic_variant = a
         .critic_variant
