@@ -12,14 +12,17 @@ cd "$(dirname "$0")"
 echo "| policy | weights | file bytes | flash bytes (M4F) | static RAM bytes | stack bytes M4F / M3 | instructions per action M4F / M3 |"
 echo "|---|---|---:|---:|---:|---:|---:|"
 for arg in "$@"; do
-  label=${arg%%=*}
   policy=$(cd "$here" && realpath "${arg#*=}")
   # The weight encoding (FORMAT.md): version 4 files end their header with it (0 f32, 1 f16,
   # 2 i8); older ones are f32. The image serves that encoding alone.
   u() { od -An -tu$2 -j$1 -N$2 "$policy" | tr -d ' '; }
-  encoding=f32
-  if [ "$(u 4 2)" -ge 4 ]; then
+  # Version 5 files run their dense layers in integers and always store i8 weights.
+  encoding=f32 label=f32
+  if [ "$(u 4 2)" -ge 5 ]; then
+    encoding=i8 label="i8, integer"
+  elif [ "$(u 4 2)" -ge 4 ]; then
     case $(u $((16 + $(u 8 4) - 1)) 1) in 1) encoding=f16 ;; 2) encoding=i8 ;; esac
+    label=$encoding
   fi
   flash="" ram="" stack="" insns=""
   for t in m4f m3; do
@@ -29,7 +32,7 @@ for arg in "$@"; do
     esac
     PHASERL_FIRMWARE_POLICY=$policy RUSTC=/usr/bin/rustc RUSTC_BOOTSTRAP=1 \
       cargo +nightly build --quiet --release --target $triple \
-      --no-default-features --features $encoding -Z build-std=core,compiler_builtins -Z build-std-features=compiler-builtins-mem
+      --no-default-features --features $encoding,dsp -Z build-std=core,compiler_builtins -Z build-std-features=compiler-builtins-mem
     image=target/$triple/release/phaserl-firmware
     out=$(timeout 600 qemu-system-arm -machine $machine -cpu $cpu -nographic -monitor none \
       -semihosting-config enable=on,target=native -icount shift=0 -kernel "$image")
@@ -46,5 +49,5 @@ for arg in "$@"; do
       stack="$stack / $s" insns="$insns / $i"
     fi
   done
-  echo "| $label | $encoding | $(stat -c %s "$policy") | $flash | $ram | $stack | $insns |"
+  echo "| ${arg%%=*} | $label | $(stat -c %s "$policy") | $flash | $ram | $stack | $insns |"
 done

@@ -1,10 +1,11 @@
 //! Reading and writing whole policy files. The byte layout is documented in `FORMAT.md`.
 
+use crate::integer::{IntegerDense, MIN_MULTIPLIER, i32_at, quantize_multiplier, round_away};
 use crate::layout::Array;
-use crate::layout::{GateLayout, Layout};
+use crate::layout::{GateLayout, LayerLayout, Layout};
 use crate::{
-    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, MAGIC, MAX_HEADER_LEN,
-    OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result, WeightEncoding, Weights,
+    CHECKSUM_LEN, Error, F32s, FORMAT_VERSION, Header, IntegerMode, LayerSpec, MAGIC,
+    MAX_HEADER_LEN, OLDEST_READABLE_VERSION, PREAMBLE_LEN, Result, WeightEncoding, Weights,
 };
 
 /// CRC-32 (IEEE, as zlib's), one byte per table lookup.
@@ -13,6 +14,10 @@ const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 /// The version that stores weights as f32, the one written for f32 files so that every reader
 /// since it takes them.
 const F32_VERSION: u16 = 3;
+
+/// The version that stores 16- and 8-bit weights, written for quantized files that keep f32
+/// activations.
+const QUANTIZED_VERSION: u16 = 4;
 
 /// A parsed, checked policy file that borrows its bytes.
 ///
@@ -24,6 +29,7 @@ pub struct PolicyFile<'a> {
     version: u16,
     header: Header<'a>,
     encoding: WeightEncoding,
+    integer: Option<IntegerMode>,
     layout: Layout,
     payload: &'a [u8],
     checksum: u32,
@@ -71,12 +77,27 @@ fn check_values(layout: &Layout, encoding: WeightEncoding, payload: &[u8]) -> Re
                     return Err(non_finite(k));
                 }
             }
-            (Array::Weights { .. }, WeightEncoding::I8) => {
+            (Array::Weights { .. }, WeightEncoding::I8) | (Array::IntegerWeights { .. }, _) => {
                 let scales = F32s::new(&bytes[values.len()..]);
                 if scales.iter().any(|s| !(s.is_finite() && s >= 0.0)) {
                     return Err(Error::Value(
                         "i8 row scales must be finite and not negative",
                     ));
+                }
+            }
+            (Array::IntegerBias { requantized, .. }, _) => {
+                let rest = &bytes[4 * values.len()..];
+                let (multipliers, shifts) = rest.split_at(4 * requantized);
+                for k in 0..requantized {
+                    let m = i32_at(multipliers, k);
+                    if !(m == 0 || m >= MIN_MULTIPLIER) {
+                        return Err(Error::Value(
+                            "a requantization multiplier must be 0 or at least 2^30",
+                        ));
+                    }
+                    if !(-31..=0).contains(&i32_at(shifts, k)) {
+                        return Err(Error::Value("a requantization shift must be in -31..=0"));
+                    }
                 }
             }
         }
@@ -166,6 +187,13 @@ impl<'a> PolicyFile<'a> {
         } else {
             (WeightEncoding::F32, rest)
         };
+        let (integer, rest) = if version >= 5 {
+            let (mode, rest): (IntegerMode, _) =
+                postcard::take_from_bytes(rest).map_err(|_| Error::HeaderDecode)?;
+            (Some(mode), rest)
+        } else {
+            (None, rest)
+        };
         if !rest.is_empty() {
             return Err(Error::Length(
                 "header length field exceeds the encoded header",
@@ -178,7 +206,10 @@ impl<'a> PolicyFile<'a> {
             return Err(Error::Value("padding bytes are not zero"));
         }
         header.validate()?;
-        let layout = Layout::of(&header)?;
+        if let Some(mode) = &integer {
+            check_integer(&header, encoding, mode)?;
+        }
+        let layout = Layout::with_integer(&header, integer.as_ref())?;
         let implied = if version >= 4 {
             layout.stored_len(encoding)
         } else {
@@ -195,6 +226,7 @@ impl<'a> PolicyFile<'a> {
             version,
             header,
             encoding,
+            integer,
             layout,
             payload,
             checksum: computed,
@@ -214,6 +246,28 @@ impl<'a> PolicyFile<'a> {
     /// How the layers' weights are stored.
     pub fn encoding(&self) -> WeightEncoding {
         self.encoding
+    }
+
+    /// How the layers run in integers (version 5), or `None` for f32 activations.
+    pub fn integer(&self) -> Option<&IntegerMode> {
+        self.integer.as_ref()
+    }
+
+    /// Integer layer `layer`'s arrays, or `None` for a layer that keeps f32 activations.
+    pub fn integer_dense(&self, layer: usize) -> Option<IntegerDense<'a>> {
+        let mode = self.integer.as_ref()?;
+        let input = mode.input(layer)?;
+        let [w, s, b, m, sh] = self.layout.stored_integer(layer)?;
+        let get = |r: core::ops::Range<usize>| self.payload.get(r).unwrap_or(&[]);
+        Some(IntegerDense {
+            weights: get(w),
+            scales: F32s::new(get(s)),
+            bias: get(b),
+            multipliers: get(m),
+            shifts: get(sh),
+            input,
+            output: mode.output(layer),
+        })
     }
 
     /// Where each array sits in the payload, in values.
@@ -247,25 +301,34 @@ impl<'a> PolicyFile<'a> {
             let n = array.stored_len(values.len(), self.encoding);
             let bytes = self.payload.get(at..at + n).unwrap_or(&[]);
             at += n;
-            let (plain, weights) = match array {
-                Array::Plain => (Some(F32s::new(bytes).iter()), None),
-                Array::Weights { rows } => {
-                    let len = values.len();
-                    let stored = len * self.encoding.bytes();
-                    let (w, scales) = bytes.split_at(stored.min(bytes.len()));
-                    let row_len = len.checked_div(rows).unwrap_or(0);
-                    let w = Weights::new(self.encoding, w, F32s::new(scales), row_len);
-                    (
-                        None,
-                        Some((0..len).map(move |i| w.get(i).unwrap_or(f32::NAN))),
-                    )
-                }
-            };
-            plain
-                .into_iter()
-                .flatten()
-                .chain(weights.into_iter().flatten())
+            let len = values.len();
+            (0..len).map(move |i| self.stored_value(array, len, bytes, i).unwrap_or(f32::NAN))
         })
+    }
+
+    /// Value `i` of an array of `len` values stored as `bytes`, as f32: integer weights and
+    /// biases dequantized (`q * scale`, `b * input scale * scale`).
+    fn stored_value(&self, array: Array, len: usize, bytes: &'a [u8], i: usize) -> Option<f32> {
+        match array {
+            Array::Plain => F32s::new(bytes).get(i),
+            Array::Weights { rows } => {
+                let stored = len * self.encoding.bytes();
+                let (w, scales) = bytes.split_at(stored.min(bytes.len()));
+                let row_len = len.checked_div(rows).unwrap_or(0);
+                Weights::new(self.encoding, w, F32s::new(scales), row_len).get(i)
+            }
+            Array::IntegerWeights { outputs, .. } => {
+                let (q, scales) = bytes.split_at(len.min(bytes.len()));
+                let row_len = len.checked_div(outputs.checked_mul(self.layout.sets())?)?;
+                let row = i.checked_div(row_len)?.checked_rem(outputs)?;
+                Some(f32::from(*q.get(i)? as i8) * F32s::new(scales).get(row)?)
+            }
+            Array::IntegerBias { layer, .. } => {
+                let d = self.integer_dense(layer)?;
+                let unit = d.input.scale * d.scales.get(i.checked_rem(d.scales.len())?)?;
+                Some(i32_at(d.bias, i) as f32 * unit)
+            }
+        }
     }
 
     /// A gate's weights in the file's encoding.
@@ -288,27 +351,57 @@ fn postcard_len<T: serde::Serialize>(value: &T) -> Result<usize> {
         .map_err(|_| Error::Encode("header"))
 }
 
-/// Header bytes: the header, then for version 4 the weight encoding.
-fn header_len(header: &Header<'_>, encoding: WeightEncoding) -> Result<usize> {
+/// Header bytes: the header, then for version 4 the weight encoding, then for version 5 the
+/// integer mode.
+fn header_len(
+    header: &Header<'_>,
+    encoding: WeightEncoding,
+    integer: Option<&IntegerMode>,
+) -> Result<usize> {
     let h = postcard_len(header)?;
-    Ok(if encoding == WeightEncoding::F32 {
-        h
-    } else {
-        h + postcard_len(&encoding)?
+    Ok(match integer {
+        Some(mode) => h + postcard_len(&encoding)? + postcard_len(mode)?,
+        None if encoding == WeightEncoding::F32 => h,
+        None => h + postcard_len(&encoding)?,
     })
+}
+
+/// An integer mode's agreement with the header and the encoding (integer layers need `i8`
+/// weights).
+fn check_integer(header: &Header<'_>, encoding: WeightEncoding, mode: &IntegerMode) -> Result<()> {
+    if encoding != WeightEncoding::I8 {
+        return Err(Error::Value("integer layers need i8 weights"));
+    }
+    mode.validate(header)
 }
 
 /// Bytes that [`encode`] writes for `header` and a payload of `payload_floats` values.
 pub fn encoded_len(header: &Header<'_>, payload_floats: usize) -> Result<usize> {
-    let h = header_len(header, WeightEncoding::F32)?;
+    let h = header_len(header, WeightEncoding::F32, None)?;
     Ok(PREAMBLE_LEN + h + padding(h) + payload_floats * 4 + CHECKSUM_LEN)
 }
 
 /// Bytes that [`encode_with`] writes for `header` in `encoding`.
 pub fn encoded_len_with(header: &Header<'_>, encoding: WeightEncoding) -> Result<usize> {
+    stored_len(header, encoding, None)
+}
+
+/// Bytes that [`encode_integer`] writes for `header` and `mode`.
+pub fn encoded_len_integer(header: &Header<'_>, mode: &IntegerMode) -> Result<usize> {
+    stored_len(header, WeightEncoding::I8, Some(mode))
+}
+
+fn stored_len(
+    header: &Header<'_>,
+    encoding: WeightEncoding,
+    integer: Option<&IntegerMode>,
+) -> Result<usize> {
     header.validate()?;
-    let layout = Layout::of(header)?;
-    let h = header_len(header, encoding)?;
+    if let Some(mode) = integer {
+        check_integer(header, encoding, mode)?;
+    }
+    let layout = Layout::with_integer(header, integer)?;
+    let h = header_len(header, encoding, integer)?;
     PREAMBLE_LEN
         .checked_add(h + padding(h))
         .and_then(|n| n.checked_add(layout.stored_len(encoding)))
@@ -380,6 +473,10 @@ fn write_array(
                 s.copy_from_slice(&scale.to_le_bytes());
             }
         }
+        // Written by `encode_stored`, which knows the layer they belong to.
+        (Array::IntegerWeights { .. } | Array::IntegerBias { .. }, _) => {
+            return Err(Error::Encode("integer arrays outside an integer file"));
+        }
     }
     Ok(())
 }
@@ -397,8 +494,35 @@ pub fn encode_with(
     encoding: WeightEncoding,
     out: &mut [u8],
 ) -> Result<usize> {
-    header.validate()?;
-    let layout = Layout::of(header)?;
+    encode_stored(header, payload, encoding, None, out)
+}
+
+/// Writes a policy file whose dense layers run in integers as `mode` says (format version 5)
+/// and returns the number of bytes written. `payload` is the f32 policy, as for
+/// [`encode_with`]; each integer layer's weights are quantized with one scale per output
+/// shared by every weight set (`max |w| / 127` over the output's rows in all sets; rows of zeros
+/// take the layer's largest), its biases to i32 in units of `input scale * weight scale` and, where it requantizes,
+/// `input scale * weight scale / output scale` to a multiplier and shift
+/// ([`quantize_multiplier`](crate::integer::quantize_multiplier)); a ratio of 1 or more is
+/// refused. Other layers get the `i8` weights of version 4.
+pub fn encode_integer(
+    header: &Header<'_>,
+    payload: &[f32],
+    mode: &IntegerMode,
+    out: &mut [u8],
+) -> Result<usize> {
+    encode_stored(header, payload, WeightEncoding::I8, Some(mode), out)
+}
+
+fn encode_stored(
+    header: &Header<'_>,
+    payload: &[f32],
+    encoding: WeightEncoding,
+    integer: Option<&IntegerMode>,
+    out: &mut [u8],
+) -> Result<usize> {
+    let needed = stored_len(header, encoding, integer)?;
+    let layout = Layout::with_integer(header, integer)?;
     if layout.len != payload.len() {
         return Err(Error::Length(
             "payload length differs from what the header implies",
@@ -407,21 +531,20 @@ pub fn encode_with(
     if let Some(index) = payload.iter().position(|v| !v.is_finite()) {
         return Err(Error::NonFinite { index });
     }
-    let needed = encoded_len_with(header, encoding)?;
     if out.len() < needed {
         return Err(Error::BufferTooSmall {
             needed,
             got: out.len(),
         });
     }
-    let h = header_len(header, encoding)?;
+    let h = header_len(header, encoding, integer)?;
     if h > MAX_HEADER_LEN as usize {
         return Err(Error::Length("header longer than 4096 bytes"));
     }
-    let (version, words) = if encoding == WeightEncoding::F32 {
-        (F32_VERSION, payload.len())
-    } else {
-        (FORMAT_VERSION, layout.stored_len(encoding))
+    let (version, words) = match (integer, encoding) {
+        (Some(_), _) => (FORMAT_VERSION, layout.stored_len(encoding)),
+        (None, WeightEncoding::F32) => (F32_VERSION, payload.len()),
+        (None, _) => (QUANTIZED_VERSION, layout.stored_len(encoding)),
     };
     let words = u32::try_from(words).map_err(|_| Error::Length("payload longer than u32::MAX"))?;
     out[..4].copy_from_slice(&MAGIC);
@@ -430,12 +553,17 @@ pub fn encode_with(
     out[8..12].copy_from_slice(&(h as u32).to_le_bytes());
     out[12..16].copy_from_slice(&words.to_le_bytes());
     let header_out = &mut out[PREAMBLE_LEN..PREAMBLE_LEN + h];
-    let used = postcard::to_slice(header, header_out)
+    let mut used = postcard::to_slice(header, header_out)
         .map_err(|_| Error::Encode("header"))?
         .len();
-    if encoding != WeightEncoding::F32 {
-        postcard::to_slice(&encoding, &mut header_out[used..])
-            .map_err(|_| Error::Encode("weight encoding"))?;
+    if encoding != WeightEncoding::F32 || integer.is_some() {
+        used += postcard::to_slice(&encoding, &mut header_out[used..])
+            .map_err(|_| Error::Encode("weight encoding"))?
+            .len();
+    }
+    if let Some(mode) = integer {
+        postcard::to_slice(mode, &mut header_out[used..])
+            .map_err(|_| Error::Encode("integer mode"))?;
     }
     let payload_at = PREAMBLE_LEN + h + padding(h);
     out[PREAMBLE_LEN + h..payload_at].fill(0);
@@ -443,7 +571,21 @@ pub fn encode_with(
     let mut at = payload_at;
     for (values, array) in layout.arrays() {
         let n = array.stored_len(values.len(), encoding);
-        write_array(array, encoding, &payload[values], &mut out[at..at + n])?;
+        let dst = &mut out[at..at + n];
+        match (array, integer) {
+            (Array::IntegerWeights { outputs, .. }, _) => {
+                write_integer_weights(&payload[values], layout.sets(), outputs, dst);
+            }
+            (Array::IntegerBias { layer, .. }, Some(mode)) => {
+                let weights = match layout.layers.get(layer) {
+                    Some(LayerLayout::Dense(g)) => &payload[g.weights.clone()],
+                    _ => return Err(Error::Shape("an integer layer is not dense")),
+                };
+                let outputs = header.layers.get(layer).map_or(0, LayerSpec::outputs);
+                write_integer_bias(&payload[values], weights, layer, outputs, mode, dst)?;
+            }
+            _ => write_array(array, encoding, &payload[values], dst)?,
+        }
         at += n;
     }
     check_values(&layout, encoding, &out[payload_at..crc_at])?;
@@ -452,11 +594,98 @@ pub fn encode_with(
     Ok(needed)
 }
 
+/// The shared scale of output `o` over every weight set: `max |w| / 127` over the rows of `o`
+/// in all `sets` sets. Rows of zeros take the layer's largest scale (1 for a layer of zeros),
+/// so that their biases stay representable.
+fn output_scale(weights: &[f32], sets: usize, outputs: usize, o: usize) -> f32 {
+    let row_len = weights.len() / (sets * outputs).max(1);
+    let largest = (0..sets)
+        .filter_map(|s| weights.get((s * outputs + o) * row_len..(s * outputs + o + 1) * row_len))
+        .map(row_scale)
+        .fold(0.0f32, f32::max);
+    if largest > 0.0 {
+        return largest;
+    }
+    let layer = row_scale(weights);
+    if layer > 0.0 { layer } else { 1.0 }
+}
+
+/// An integer layer's weights: `q = round(w / scale)` with the output's shared scale, then
+/// the scales.
+fn write_integer_weights(values: &[f32], sets: usize, outputs: usize, out: &mut [u8]) {
+    let (q, scales) = out.split_at_mut(values.len());
+    let row_len = values.len() / (sets * outputs).max(1);
+    for (o, dst) in scales.chunks_exact_mut(4).enumerate() {
+        let scale = output_scale(values, sets, outputs, o);
+        dst.copy_from_slice(&scale.to_le_bytes());
+        for s in 0..sets {
+            let r = (s * outputs + o) * row_len..(s * outputs + o + 1) * row_len;
+            for (d, &w) in q[r.clone()].iter_mut().zip(&values[r]) {
+                *d = to_i8(w, scale);
+            }
+        }
+    }
+}
+
+/// An integer layer's biases, `round(b / (input scale * weight scale))` (f64, halves away from
+/// zero, saturated to i32), then its multipliers and shifts if it requantizes.
+fn write_integer_bias(
+    bias: &[f32],
+    weights: &[f32],
+    layer: usize,
+    outputs: usize,
+    mode: &IntegerMode,
+    out: &mut [u8],
+) -> Result<()> {
+    let input = mode
+        .input(layer)
+        .ok_or(Error::Shape("not an integer layer"))?;
+    let sets = bias.len().checked_div(outputs).unwrap_or(0);
+    let scale = |o: usize| output_scale(weights, sets, outputs, o);
+    let (b, rest) = out.split_at_mut(4 * bias.len());
+    for (i, (dst, &v)) in b.chunks_exact_mut(4).zip(bias).enumerate() {
+        let unit = f64::from(input.scale) * f64::from(scale(i % outputs));
+        let q = round_away(f64::from(v) / unit);
+        // `as` saturates to the i32 range.
+        dst.copy_from_slice(&(q as i32).to_le_bytes());
+    }
+    if let Some(output) = mode.output(layer) {
+        let (m, sh) = rest.split_at_mut(4 * outputs);
+        for (o, (dm, ds)) in m
+            .chunks_exact_mut(4)
+            .zip(sh.chunks_exact_mut(4))
+            .enumerate()
+        {
+            let ratio = f64::from(input.scale) * f64::from(scale(o)) / f64::from(output.scale);
+            let (multiplier, shift) = quantize_multiplier(ratio).ok_or(Error::Value(
+                "an output scale is at or below input scale times weight scale",
+            ))?;
+            dm.copy_from_slice(&multiplier.to_le_bytes());
+            ds.copy_from_slice(&shift.to_le_bytes());
+        }
+    }
+    Ok(())
+}
+
 /// [`encode`] into a new vector.
 #[cfg(feature = "std")]
 #[cfg_attr(docsrs, doc(cfg(feature = "std")))]
 pub fn encode_to_vec(header: &Header<'_>, payload: &[f32]) -> Result<std::vec::Vec<u8>> {
     encode_to_vec_with(header, payload, WeightEncoding::F32)
+}
+
+/// [`encode_integer`] into a new vector.
+#[cfg(feature = "std")]
+#[cfg_attr(docsrs, doc(cfg(feature = "std")))]
+pub fn encode_integer_to_vec(
+    header: &Header<'_>,
+    payload: &[f32],
+    mode: &IntegerMode,
+) -> Result<std::vec::Vec<u8>> {
+    let mut out = std::vec![0u8; encoded_len_integer(header, mode)?];
+    let n = encode_integer(header, payload, mode, &mut out)?;
+    out.truncate(n);
+    Ok(out)
 }
 
 /// [`encode_with`] into a new vector.

@@ -7,7 +7,7 @@
 
 use core::ops::Range;
 
-use crate::{Error, Head, Header, LayerSpec, MAX_LAYERS, Result, WeightEncoding};
+use crate::{Error, Head, Header, IntegerMode, LayerSpec, MAX_LAYERS, Result, WeightEncoding};
 
 /// Ranges (in values) of one weight set's arrays inside the payload: a dense layer, or one
 /// gate of a GRU.
@@ -50,6 +50,13 @@ pub struct Layout {
     pub layers: heapless::Vec<LayerLayout, MAX_LAYERS>,
     /// Total values in the payload.
     pub len: usize,
+    /// Bit `l` set: layer `l` runs in integers (version 5), so its arrays are stored as
+    /// [`Array::IntegerWeights`] and [`Array::IntegerBias`].
+    integer: u32,
+    /// Bit `l` set: integer layer `l` requantizes (stores a multiplier and shift per output).
+    requantizes: u32,
+    /// Weight sets per layer (`K`).
+    sets: usize,
 }
 
 impl LayerLayout {
@@ -74,6 +81,22 @@ pub(crate) enum Array {
         /// Output rows over all control points.
         rows: usize,
     },
+    /// An integer layer's weights (version 5): signed bytes, then one f32 scale per output,
+    /// shared by every weight set.
+    IntegerWeights {
+        /// The layer's outputs.
+        outputs: usize,
+        /// The layer's index.
+        layer: usize,
+    },
+    /// An integer layer's biases: little-endian i32s, then, when the layer requantizes, one
+    /// i32 multiplier per output and one i32 shift per output.
+    IntegerBias {
+        /// Outputs with a multiplier and a shift (0 for a layer that dequantizes).
+        requantized: usize,
+        /// The layer's index.
+        layer: usize,
+    },
 }
 
 impl Array {
@@ -90,6 +113,10 @@ impl Array {
                 };
                 (encoding.bytes().saturating_mul(len)).saturating_add(scales.saturating_mul(4))
             }
+            Array::IntegerWeights { outputs, .. } => len.saturating_add(outputs.saturating_mul(4)),
+            Array::IntegerBias { requantized, .. } => len
+                .saturating_add(requantized.saturating_mul(2))
+                .saturating_mul(4),
         }
     }
 }
@@ -115,16 +142,33 @@ impl Layout {
         .into_iter()
         .flatten()
         .map(|r| (r.clone(), Array::Plain));
-        let gates = self
-            .layers
-            .iter()
-            .flat_map(LayerLayout::gates)
-            .flat_map(|g| {
-                [
-                    (g.weights.clone(), Array::Weights { rows: g.bias.len() }),
-                    (g.bias.clone(), Array::Plain),
-                ]
-            });
+        let gates = self.layers.iter().enumerate().flat_map(move |(l, layer)| {
+            let integer = self.integer & (1 << l) != 0;
+            let requantizes = self.requantizes & (1 << l) != 0;
+            layer.gates().flat_map(move |g| {
+                let outputs = g.bias.len() / self.sets.max(1);
+                if integer {
+                    [
+                        (
+                            g.weights.clone(),
+                            Array::IntegerWeights { outputs, layer: l },
+                        ),
+                        (
+                            g.bias.clone(),
+                            Array::IntegerBias {
+                                requantized: if requantizes { outputs } else { 0 },
+                                layer: l,
+                            },
+                        ),
+                    ]
+                } else {
+                    [
+                        (g.weights.clone(), Array::Weights { rows: g.bias.len() }),
+                        (g.bias.clone(), Array::Plain),
+                    ]
+                }
+            })
+        });
         plain.chain(gates)
     }
 
@@ -151,7 +195,11 @@ impl Layout {
                     Array::Weights { .. } if r == *values => {
                         Some(at..at + encoding.bytes() * r.len())
                     }
-                    Array::Weights { .. } => None,
+                    Array::IntegerWeights { .. } if r == *values => Some(at..at + r.len()),
+                    Array::IntegerBias { .. } if r == *values => Some(at..at + 4 * r.len()),
+                    Array::Weights { .. }
+                    | Array::IntegerWeights { .. }
+                    | Array::IntegerBias { .. } => None,
                 };
             }
             at += a.stored_len(r.len(), encoding);
@@ -168,6 +216,40 @@ impl Layout {
             weights.end..weights.end
         };
         StoredWeights { weights, scales }
+    }
+
+    /// Where integer layer `layer`'s arrays sit in the payload's bytes: weights, scales,
+    /// biases, multipliers, shifts (the last two empty for a layer that dequantizes). `None`
+    /// for a layer that does not run in integers.
+    pub fn stored_integer(&self, layer: usize) -> Option<[Range<usize>; 5]> {
+        let mut at = 0;
+        let mut weights = None;
+        for (r, a) in self.arrays() {
+            let n = a.stored_len(r.len(), WeightEncoding::I8);
+            match a {
+                Array::IntegerWeights { outputs, layer: l } if l == layer => {
+                    weights = Some((at..at + r.len(), at + r.len()..at + r.len() + 4 * outputs));
+                }
+                Array::IntegerBias {
+                    requantized,
+                    layer: l,
+                } if l == layer => {
+                    let (w, s) = weights?;
+                    let b = at..at + 4 * r.len();
+                    let m = b.end..b.end + 4 * requantized;
+                    let sh = m.end..m.end + 4 * requantized;
+                    return Some([w, s, b, m, sh]);
+                }
+                _ => {}
+            }
+            at += n;
+        }
+        None
+    }
+
+    /// Weight sets each layer stores (`K`: control points, table samples, or 1).
+    pub fn sets(&self) -> usize {
+        self.sets
     }
 
     /// Trained parameters: every weight and bias, without normalisation or action bounds.
@@ -199,8 +281,15 @@ fn product(a: usize, b: usize) -> Result<usize> {
 }
 
 impl Layout {
-    /// The layout a (validated) header implies.
+    /// The layout a (validated) header implies, for a file with f32 activations.
     pub fn of(header: &Header<'_>) -> Result<Self> {
+        Layout::with_integer(header, None)
+    }
+
+    /// The layout of a file whose layers run as `integer` says (version 5), or with f32
+    /// activations (`None`). The value ranges are the same either way; only the stored
+    /// arrays differ.
+    pub fn with_integer(header: &Header<'_>, integer: Option<&IntegerMode>) -> Result<Self> {
         let mut at = Cursor(0);
         let obs = header.observation_dim as usize;
         let (observation_mean, observation_std) = if header.observation_norm {
@@ -241,6 +330,17 @@ impl Layout {
                 .push(layout)
                 .map_err(|_| Error::Shape("too many layers"))?;
         }
+        let (mut int_bits, mut requant_bits) = (0, 0);
+        if let Some(mode) = integer {
+            for l in 0..header.layers.len() {
+                if mode.input(l).is_some() {
+                    int_bits |= 1 << l;
+                }
+                if mode.output(l).is_some() {
+                    requant_bits |= 1 << l;
+                }
+            }
+        }
         Ok(Layout {
             observation_mean,
             observation_std,
@@ -248,6 +348,9 @@ impl Layout {
             action_high,
             layers,
             len: at.0,
+            integer: int_bits,
+            requantizes: requant_bits,
+            sets: cps,
         })
     }
 }

@@ -159,7 +159,12 @@ fn measure_case(
         let d = policy.decide(ws, state, obs, phase)?;
         Ok::<_, phaserl_runtime::Error>(d.outputs.first().map_or(0, |v| v.to_bits()))
     };
-    let ((result, used), t) = ticks(|| measure_stack(|| act(ws, state)));
+    // The stack and the instructions come from two runs of the same action (from the same
+    // state): painting and scanning the stack inside the timed run would count some 100,000
+    // instructions of the harness as the policy's.
+    let (_, used) = measure_stack(|| act(ws, state));
+    state.fill(0.0);
+    let (result, t) = ticks(|| act(ws, state));
     match result {
         Ok(first_output) => {
             hprintln!(
@@ -195,7 +200,17 @@ fn main() -> ! {
         WIDTH,
         per_tick
     );
-    let mut ok = true;
+    // The integer kernel this build runs (the M4's DSP instructions on the M4F) against the
+    // portable code, on random rows and inputs of every tail length.
+    let mut ok = phaserl_runtime::math::integer::check_dsp(8);
+    hprintln!(
+        "integer kernel: {}",
+        if ok {
+            "equal to the portable code"
+        } else {
+            "DIFFERS from the portable code"
+        }
+    );
     for case in CASES {
         ok &= replay_case(case, ws, state);
         ok &= measure_case(case, per_tick, ws, state);

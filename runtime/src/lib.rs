@@ -1,13 +1,17 @@
 #![doc = include_str!("../README.md")]
 #![no_std]
-#![forbid(unsafe_code)]
+#![cfg_attr(not(feature = "dsp"), forbid(unsafe_code))]
+#![cfg_attr(feature = "dsp", deny(unsafe_code))]
 
 #[cfg(not(any(feature = "f32", feature = "f16", feature = "i8")))]
 compile_error!("the runtime serves no weights: enable at least one of the features f32, f16, i8");
 
+#[cfg(all(feature = "dsp", target_arch = "arm", target_feature = "dsp"))]
+mod dsp;
 mod error;
 mod estimator;
 mod gru;
+mod integer;
 mod layers;
 mod network;
 mod phase;
@@ -17,7 +21,7 @@ pub mod replay;
 pub use error::{Error, Result};
 pub use estimator::PhaseEstimator;
 pub use gru::RecurrentState;
-pub use network::{Buffers, Observation, SliceWorkspace, Workspace};
+pub use network::{Buffers, LayerInput, Observation, Quantized, SliceWorkspace, Workspace};
 pub use policy::{Action, Decision, Policy};
 pub use replay::replay;
 
@@ -30,6 +34,13 @@ pub mod math {
     pub use crate::network::normalise;
     pub use crate::phase::{CYCLE, ControlPoints, PhaseFunction, PhaseTable, phase_inputs};
     pub use crate::policy::{argmax, to_bounds};
+
+    /// The integer layers' rounding steps (format version 5), as `FORMAT.md` writes them down.
+    pub mod integer {
+        pub use crate::integer::{
+            blend, check_dsp, coefficient, divide_by_power_of_two, quantize, requantize,
+        };
+    }
 }
 
 /// The types of the file format ([`phaserl_export`]) that appear in the runtime's own

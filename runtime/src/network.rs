@@ -6,6 +6,7 @@ use phaserl_export::{Activation, F32s, LayerSpec, PolicyFile};
 use phaserl_export::layout::{GateLayout, LayerLayout};
 
 use crate::gru::GruWeights;
+use crate::integer::{self, IntegerLayer, Output};
 use crate::layers::DenseWeights;
 use crate::phase::{self, PhaseMixer};
 use crate::{Error, Result};
@@ -114,6 +115,41 @@ impl Observation<'_> {
     }
 }
 
+/// One layer's input as a probe ([`Policy::decide_probed`](crate::Policy::decide_probed))
+/// sees it.
+#[derive(Debug, Clone, Copy)]
+pub enum LayerInput<'s> {
+    /// f32 values: the network's input, or the output of a layer with f32 activations.
+    Values(&'s [f32]),
+    /// An integer layer's int8 outputs, as the next layer reads them.
+    Quantized(Quantized<'s>),
+}
+
+/// An int8 activation vector in the workspace (stored staged, as `FORMAT.md` describes).
+#[derive(Debug, Clone, Copy)]
+pub struct Quantized<'s> {
+    words: &'s [f32],
+    len: usize,
+    zero_point: i8,
+}
+
+impl Quantized<'_> {
+    /// Values in the vector.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the vector is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Value `j` as the int8 `q` (`x = scale * (q - zero_point)`), or `None` past the end.
+    pub fn get(&self, j: usize) -> Option<i32> {
+        (j < self.len).then(|| integer::get(self.words, j, self.len) + i32::from(self.zero_point))
+    }
+}
+
 /// A policy file's network (dense layers, and GRU layers for recurrent policies) over the
 /// file's weights, read in place.
 #[derive(Debug, Clone)]
@@ -189,6 +225,14 @@ impl<'a> Network<'a> {
     fn layer(&self, i: usize) -> Option<Layer<'a>> {
         let spec = self.file.header().layers.get(i)?;
         let layout = self.file.layout().layers.get(i)?;
+        if let (LayerSpec::Dense(d), Some(arrays)) = (spec, self.file.integer_dense(i)) {
+            return Some(Layer::Integer(IntegerLayer {
+                arrays,
+                inputs: d.inputs as usize,
+                outputs: d.outputs as usize,
+                activation: d.activation,
+            }));
+        }
         Some(match (spec, layout) {
             (LayerSpec::Dense(d), LayerLayout::Dense(g)) => {
                 Layer::Dense(self.gate(g, d.inputs as usize, d.outputs as usize, d.activation))
@@ -246,6 +290,7 @@ impl<'a> Network<'a> {
         state: &mut [f32],
         obs: Observation<'_>,
         phase: f32,
+        mut probe: impl FnMut(usize, LayerInput<'_>),
     ) -> Result<(&'w [f32], &'w mut [f32])> {
         self.check_capacity(workspace)?;
         let needed = self.state_len();
@@ -263,8 +308,43 @@ impl<'a> Network<'a> {
         let mut width = self.stage_input(obs, phase, front)?;
         let (mut src, mut dst) = (front, back);
         let (mut i, mut state_at) = (0, 0);
+        // Whether `src` holds staged integers (an integer layer's requantized outputs) rather
+        // than f32 values.
+        let mut staged = false;
+        let mut zero_point = 0;
         while let Some(layer) = self.layer(i) {
+            probe(
+                i,
+                if staged {
+                    LayerInput::Quantized(Quantized {
+                        words: &src[..integer::staged_words(width)],
+                        len: width,
+                        zero_point,
+                    })
+                } else {
+                    LayerInput::Values(&src[..width])
+                },
+            );
             match layer {
+                Layer::Integer(l) => {
+                    if !staged {
+                        let q = l.arrays.input;
+                        integer::stage(&src[..width], q.scale, q.zero_point, dst);
+                        core::mem::swap(&mut src, &mut dst);
+                    }
+                    let xs = &src[..integer::staged_words(width)];
+                    staged = l.arrays.output.is_some();
+                    zero_point = l.arrays.output.map_or(0, |q| q.zero_point);
+                    let out = if staged {
+                        Output::Staged(&mut dst[..])
+                    } else {
+                        Output::Values(&mut dst[..l.outputs])
+                    };
+                    if !l.forward(cps.as_ref(), xs, out) {
+                        return Err(Error::NonFiniteOutput);
+                    }
+                    width = l.outputs;
+                }
                 Layer::Dense(l) => {
                     let (x, y) = (&src[..width], &mut dst[..l.outputs]);
                     let finite = match &cps {
@@ -296,6 +376,7 @@ impl<'a> Network<'a> {
 
 /// One layer, as the forward pass reads it.
 enum Layer<'a> {
+    Integer(IntegerLayer<'a>),
     Dense(DenseWeights<'a>),
     Gru(GruWeights<'a>),
 }

@@ -4,7 +4,7 @@ use phaserl_export::{Head, PolicyFile};
 
 use crate::estimator::PhaseEstimator;
 use crate::gru::RecurrentState;
-use crate::network::{Buffers, Network, Observation};
+use crate::network::{Buffers, LayerInput, Network, Observation};
 use crate::{Error, Result};
 
 /// An action chosen by a policy.
@@ -127,7 +127,21 @@ impl<'a> Policy<'a> {
         obs: Observation<'_>,
         phase: f32,
     ) -> Result<Decision<'w>> {
-        let (y, spare) = self.network.forward(workspace, state, obs, phase)?;
+        self.decide_probed(workspace, state, obs, phase, |_, _| {})
+    }
+
+    /// [`decide`](Self::decide), showing `probe` every layer's input (layer index, values)
+    /// before the layer runs: to calibrate an integer export from f32 activations, or to compare
+    /// an integer network's int8 activations with another implementation's.
+    pub fn decide_probed<'w, W: Buffers + ?Sized>(
+        &self,
+        workspace: &'w mut W,
+        state: &mut [f32],
+        obs: Observation<'_>,
+        phase: f32,
+        probe: impl FnMut(usize, LayerInput<'_>),
+    ) -> Result<Decision<'w>> {
+        let (y, spare) = self.network.forward(workspace, state, obs, phase, probe)?;
         match self.head {
             Head::QValues => Ok(Decision {
                 outputs: y,

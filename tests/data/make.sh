@@ -35,12 +35,26 @@ $B eval $D/q_phase_i8.phrl --env freeway --setting 8:8,pi:0 --start 5,0 --episod
 $B export $D/drqn_phase.phrl --weights f16 --out $D/drqn_phase_f16.phrl
 $B eval $D/drqn_phase_f16.phrl --env wind --p-wind 0.6 --start 5,0 --episodes 5 --record $D/drqn_phase_f16.log
 
+# The same policies run in integers (format version 5: int8 activations calibrated on each
+# policy's own greedy rollouts, int32 accumulators, fixed-point requantization): the
+# spline, a linear phase table, and a GRU policy whose dense layers alone are integer.
+$B export $D/q_phase.phrl --weights i8 --activations i8 --calibrate-episodes 100 --out $D/q_phase_int.phrl
+$B eval $D/q_phase_int.phrl --env freeway --setting 8:8,pi:0 --start 5,0 --episodes 5 --record $D/q_phase_int.log
+$B export $D/drqn_phase.phrl --weights i8 --activations i8 --calibrate-episodes 100 --out $D/drqn_phase_int.phrl
+$B eval $D/drqn_phase_int.phrl --env wind --p-wind 0.6 --start 5,0 --episodes 5 --record $D/drqn_phase_int.log
+$B export $D/actor_phase.phrl --weights i8 --activations i8 --calibrate-episodes 3 --env hopper-v5 --out $D/actor_phase_int.phrl
+$B act $D/actor_phase_int.phrl --obs "$OBS" --record $D/actor_phase_int.log > /dev/null
+$B export $D/actor_phase.phrl --table 16 --interp linear --weights i8 --activations i8 --calibrate-episodes 3 --env hopper-v5 --out $D/actor_table_int.phrl
+$B act $D/actor_table_int.phrl --obs "$OBS" --record $D/actor_table_int.log > /dev/null
+
 # A trained Hopper Phase-DDPG actor (Table 3's phase L cell, seed 3, 200,000 steps, with its
-# phase estimator) in i8, and the first 40 steps of its own greedy rollout. Set HOPPER to that
+# phase estimator) in i8 and in integers, and the first 40 steps of each one's greedy rollout. Set HOPPER to that
 # run's f32 policy.phrl (phaserl reproduce table3 makes it); skipped without it.
 if [ -n "${HOPPER:-}" ]; then
   $B export "$HOPPER" --weights i8 --out $D/hopper_phase_i8.phrl
   $B eval $D/hopper_phase_i8.phrl --env hopper-v5 --episodes 1 --seed 54321 --record $D/hopper_phase_i8.log --record-steps 40
+  $B export "$HOPPER" --weights i8 --activations i8 --calibrate-episodes 10 --out $D/hopper_phase_int.phrl
+  $B eval $D/hopper_phase_int.phrl --env hopper-v5 --episodes 1 --seed 54321 --record $D/hopper_phase_int.log --record-steps 40
 fi
 
 rm -r "$T"

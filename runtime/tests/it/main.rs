@@ -4,6 +4,7 @@
 //! exported) go in the workspace's `tests/it/` instead.
 
 mod committed_logs;
+mod integer;
 mod non_finite;
 mod quantized;
 mod support;

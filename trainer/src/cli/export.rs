@@ -1,12 +1,15 @@
-//! `phaserl export`: a phase table, or 16- and 8-bit weights.
+//! `phaserl export`: a phase table, 16- and 8-bit weights, or integer execution calibrated on
+//! the policy's own rollouts.
 
 use std::path::PathBuf;
 
 use clap::ValueEnum;
 use phaserl_export::PolicyFile;
 
+use crate::cli::args::{EnvArg, EnvArgs};
 use crate::cli::output::check_output;
-use crate::{Result, files::policy_file};
+use crate::experiments::run::EnvSpec;
+use crate::{Error, Result, files::policy_file};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum InterpArg {
@@ -26,6 +29,14 @@ enum WeightsArg {
     I8,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ActivationsArg {
+    /// f32 activations: every sum in f32 (weights widened).
+    F32,
+    /// int8 activations: dense layers in integer arithmetic (format version 5).
+    I8,
+}
+
 #[derive(clap::Args, Debug)]
 pub(super) struct ExportArgs {
     /// The policy file (a `phase` policy for `--table`).
@@ -40,9 +51,97 @@ pub(super) struct ExportArgs {
     /// version 4.
     #[arg(long, value_enum)]
     weights: Option<WeightsArg>,
-    /// Where to write the table policy (atomically).
+    /// How the dense layers compute: i8 runs them in integers (needs --weights i8 and
+    /// --calibrate-episodes; GRU layers keep f32 activations).
+    #[arg(long, value_enum, default_value = "f32")]
+    activations: ActivationsArg,
+    /// Greedy episodes of the f32 policy whose layer inputs set the int8 activation ranges.
+    #[arg(long, value_name = "N")]
+    calibrate_episodes: Option<usize>,
+    /// Seed of the calibration rollouts (keep it apart from the evaluation seed).
+    #[arg(long, default_value_t = 2026)]
+    calibrate_seed: u64,
+    /// The task to calibrate on (default: the one the policy was trained on).
+    #[arg(long, value_enum)]
+    env: Option<EnvArg>,
+    /// Freeway reward setting for the calibration (default 8:8,pi:0).
+    #[arg(long)]
+    setting: Option<String>,
+    /// Flying with Wind: probability that the wind pushes (default 0.6).
+    #[arg(long)]
+    p_wind: Option<f32>,
+    /// Flying with Wind: number of wind directions (default 8).
+    #[arg(long)]
+    directions: Option<u32>,
+    /// Where to write the policy (atomically).
     #[arg(long)]
     out: PathBuf,
+}
+
+/// The integer export's checked settings: the calibration task and episodes.
+struct Calibrate {
+    spec: EnvSpec,
+    episodes: usize,
+}
+
+impl ExportArgs {
+    /// Validates the integer flags before any work: `None` for an f32-activation export.
+    fn calibrate(&self, file: &PolicyFile<'_>) -> Result<Option<Calibrate>> {
+        let calibration_flags = self.calibrate_episodes.is_some()
+            || self.env.is_some()
+            || self.setting.is_some()
+            || self.p_wind.is_some()
+            || self.directions.is_some();
+        if self.activations == ActivationsArg::F32 {
+            if calibration_flags {
+                return Err(Error::Usage(
+                    "--calibrate-episodes, --env, --setting, --p-wind and --directions calibrate \
+                     an integer export: add --activations i8"
+                        .into(),
+                ));
+            }
+            return Ok(None);
+        }
+        if !matches!(self.weights, Some(WeightsArg::I8)) {
+            return Err(Error::Usage(
+                "--activations i8 needs --weights i8 (integer layers read int8 weights)".into(),
+            ));
+        }
+        let episodes = match self.calibrate_episodes {
+            Some(0) | None => {
+                return Err(Error::Usage(
+                    "--activations i8 needs --calibrate-episodes N (N at least 1)".into(),
+                ));
+            }
+            Some(n) => n,
+        };
+        let spec = match self.env {
+            Some(env) => EnvArgs {
+                env,
+                setting: self.setting.clone(),
+                p_wind: self.p_wind,
+                directions: self.directions,
+            }
+            .spec()?,
+            None if self.setting.is_some()
+                || self.p_wind.is_some()
+                || self.directions.is_some() =>
+            {
+                return Err(Error::Usage(
+                    "--setting, --p-wind and --directions need --env".into(),
+                ));
+            }
+            None => {
+                let trained = file.header().provenance.environment;
+                EnvSpec::from_name(trained).map_err(|_| {
+                    Error::Usage(format!(
+                        "the policy was trained on {trained:?}, not a task phaserl has: give --env"
+                    ))
+                })?
+            }
+        };
+        Ok(Some(Calibrate { spec, episodes }))
+    }
 }
 
 pub(super) fn export(a: ExportArgs) -> Result<()> {
@@ -56,7 +155,32 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
     if let Some(samples) = a.table {
         bytes = crate::files::phase_table::tabulate(&bytes, samples, interpolation)?;
     }
-    if let Some(w) = a.weights {
+    let calibrate = a.calibrate(&PolicyFile::parse(&bytes)?)?;
+    if let Some(Calibrate { spec, episodes }) = &calibrate {
+        let cal =
+            crate::experiments::calibrate::calibrate(spec, &bytes, *episodes, a.calibrate_seed)?;
+        let mode =
+            crate::experiments::calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges)?;
+        bytes = policy_file::reencode_integer(&bytes, &mode)?;
+        outln!(
+            "calibrated on {} over {} greedy episodes (seed {}, return {:.1} +- {:.1}):",
+            spec.name(),
+            cal.stats.episodes,
+            a.calibrate_seed,
+            cal.stats.ret.mean,
+            cal.stats.ret.ci95
+        );
+        for (l, ((lo, hi), q)) in cal.ranges.iter().zip(&mode.inputs).enumerate() {
+            match q {
+                Some(q) => outln!(
+                    "  layer {l} input in [{lo:.4}, {hi:.4}]: scale {:e}, zero point {}",
+                    q.scale,
+                    q.zero_point
+                ),
+                None => outln!("  layer {l} (GRU) input in [{lo:.4}, {hi:.4}]: f32 activations"),
+            }
+        }
+    } else if let Some(w) = a.weights {
         let encoding = match w {
             WeightsArg::F32 => WeightEncoding::F32,
             WeightsArg::F16 => WeightEncoding::F16,
@@ -67,7 +191,7 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
     let file = PolicyFile::parse(&bytes)?;
     policy_file::write_atomic(&a.out, &bytes)?;
     outln!(
-        "wrote {} ({} bytes: {}, {} weight set{}, weights {}, format version {})",
+        "wrote {} ({} bytes: {}, {} weight set{}, weights {}, activations {}, format version {})",
         a.out.display(),
         bytes.len(),
         file.header().variant.name(),
@@ -78,6 +202,11 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
             "s"
         },
         file.encoding().name(),
+        if file.integer().is_some() {
+            "i8"
+        } else {
+            "f32"
+        },
         file.version()
     );
     Ok(())

@@ -75,6 +75,27 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
             file.layout().parameters(),
             file.encoding().name()
         );
+        if let Some(mode) = file.integer() {
+            outln!("  integer execution (int8 activations, int32 accumulators):");
+            for (l, q) in mode.inputs.iter().enumerate() {
+                let last = mode.output(l).is_none();
+                match q {
+                    Some(q) => outln!(
+                        "    layer {l}: int8 input (scale {:e}, zero point {}), {}",
+                        q.scale,
+                        q.zero_point,
+                        if last {
+                            "dequantized to f32 at its output"
+                        } else {
+                            "requantized into the next layer"
+                        }
+                    ),
+                    None => outln!(
+                        "    layer {l}: f32 activations (GRU layers keep them; i8 weights widened)"
+                    ),
+                }
+            }
+        }
         if let Some(e) = &h.estimator {
             outln!(
                 "  phase estimator: height obs[{}], velocity obs[{}], {} phases, thresholds {} .. {}",

@@ -1,7 +1,7 @@
 //! Greedy evaluation through the runtime crate: the numbers reported are the ones a device
 //! running the exported bytes would produce.
 
-use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
+use phaserl_runtime::{Action, LayerInput, Observation, Policy, SliceWorkspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
@@ -80,7 +80,20 @@ pub fn evaluate_recorded<E: Environment>(
     policy: Option<&Policy<'_>>,
     episodes: usize,
     seed: u64,
+    log: Option<&mut Recorder>,
+) -> Result<EvalStats> {
+    evaluate_probed(env, policy, episodes, seed, log, |_, _| {})
+}
+
+/// [`evaluate_recorded`], showing `probe` every layer's input at every step
+/// ([`Policy::decide_probed`]): what an integer export calibrates its activation ranges from.
+pub fn evaluate_probed<E: Environment>(
+    env: &mut E,
+    policy: Option<&Policy<'_>>,
+    episodes: usize,
+    seed: u64,
     mut log: Option<&mut Recorder>,
+    mut probe: impl FnMut(usize, LayerInput<'_>),
 ) -> Result<EvalStats> {
     if episodes == 0 {
         return Err(Error::Usage("evaluate at least one episode".into()));
@@ -132,7 +145,13 @@ pub fn evaluate_recorded<E: Environment>(
                 None => env.phase(),
             };
             let decision = match policy {
-                Some(p) => Some(p.decide(&mut ws, &mut state, Observation::Values(obs), phase)?),
+                Some(p) => Some(p.decide_probed(
+                    &mut ws,
+                    &mut state,
+                    Observation::Values(obs),
+                    phase,
+                    &mut probe,
+                )?),
                 None => None,
             };
             if let (Some(log), Some(d)) = (log.as_deref_mut(), &decision) {

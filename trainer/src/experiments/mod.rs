@@ -2,6 +2,7 @@
 
 #[cfg(feature = "mujoco")]
 pub mod branch;
+pub mod calibrate;
 pub mod custom;
 pub mod eval;
 #[cfg(feature = "mujoco")]

@@ -53,6 +53,31 @@ impl EnvSpec {
         }
     }
 
+    /// The task [`name`](Self::name) wrote (a policy's provenance): `freeway:SETTING`,
+    /// `wind:P:kD`, or a body's name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        let unknown = || Error::Usage(format!("{name:?} is not a task phaserl has"));
+        if let Some(setting) = name.strip_prefix("freeway:") {
+            return Ok(EnvSpec::Freeway {
+                setting: NamedSetting::parse(setting)?,
+            });
+        }
+        if let Some(rest) = name.strip_prefix("wind:") {
+            let (p, k) = rest.split_once(":k").ok_or_else(unknown)?;
+            return Ok(EnvSpec::Wind {
+                p_wind: p.parse().map_err(|_| unknown())?,
+                directions: k.parse().map_err(|_| unknown())?,
+            });
+        }
+        #[cfg(feature = "mujoco")]
+        for body in [crate::envs::Body::Hopper, crate::envs::Body::Walker2d] {
+            if body.name() == name {
+                return Ok(EnvSpec::Locomotion { body });
+            }
+        }
+        Err(unknown())
+    }
+
     /// The environment, starting episodes at `start` (random free cells when `None`), seeded by
     /// `seed`, with `frames` stacked observations (the grid worlds; a body takes neither).
     pub fn build(

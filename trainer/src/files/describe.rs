@@ -67,6 +67,12 @@ struct EstimatorJson {
 }
 
 #[derive(Serialize)]
+struct QuantizerJson {
+    scale: f32,
+    zero_point: i8,
+}
+
+#[derive(Serialize)]
 struct ProvenanceJson<'a> {
     environment: &'a str,
     algorithm: &'a str,
@@ -90,6 +96,10 @@ struct InspectJson<'a> {
     obs_norm: Option<NormJson>,
     action_bounds: Option<BoundsJson>,
     estimator: Option<EstimatorJson>,
+    /// Format version 5: per layer, the int8 quantizer of its input (`null` for a layer with
+    /// f32 activations); absent for f32 activations. Weights and biases are shown decoded.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    integer: Option<Vec<Option<QuantizerJson>>>,
     provenance: ProvenanceJson<'a>,
     crc32: u32,
     bytes: usize,
@@ -116,6 +126,10 @@ pub fn json(bytes: &[u8]) -> Result<String> {
     let h = file.header();
     let k = h.variant.control_points();
     let layout = file.layout();
+    // Every value decoded to f32 in layout order (integer layers' weights and biases
+    // dequantized), so that each array reads the same way whatever the encoding.
+    let values: Vec<f32> = file.values().collect();
+    let of = |r: &std::ops::Range<usize>| values[r.clone()].iter().copied();
     let layers = h
         .layers
         .iter()
@@ -123,7 +137,7 @@ pub fn json(bytes: &[u8]) -> Result<String> {
         .map(|(spec, l)| {
             let (inputs, outputs) = (spec.inputs(), spec.outputs());
             let weights = |g: &phaserl_export::layout::GateLayout, cols: usize| -> Weights {
-                rows(file.weights(g).iter(), outputs * cols)
+                rows(of(&g.weights), outputs * cols)
                     .into_iter()
                     .map(|cp| cp.chunks(cols).map(<[f32]>::to_vec).collect())
                     .collect()
@@ -137,9 +151,9 @@ pub fn json(bytes: &[u8]) -> Result<String> {
                         wz: weights(z, cols),
                         wr: weights(r, cols),
                         wh: weights(h, cols),
-                        bz: rows(file.array(&z.bias).iter(), outputs),
-                        br: rows(file.array(&r.bias).iter(), outputs),
-                        bh: rows(file.array(&h.bias).iter(), outputs),
+                        bz: rows(of(&z.bias), outputs),
+                        br: rows(of(&r.bias), outputs),
+                        bh: rows(of(&h.bias), outputs),
                     }
                 }
                 (_, LayerLayout::Dense(g) | LayerLayout::Gru { z: g, .. }) => LayerJson::Dense {
@@ -147,7 +161,7 @@ pub fn json(bytes: &[u8]) -> Result<String> {
                     out: outputs as u32,
                     activation: layer_name(spec),
                     weights: weights(g, inputs),
-                    bias: rows(file.array(&g.bias).iter(), outputs),
+                    bias: rows(of(&g.bias), outputs),
                 },
             }
         })
@@ -170,6 +184,17 @@ pub fn json(bytes: &[u8]) -> Result<String> {
         action_bounds: vec_of(&layout.action_low)
             .zip(vec_of(&layout.action_high))
             .map(|(low, high)| BoundsJson { low, high }),
+        integer: file.integer().map(|mode| {
+            mode.inputs
+                .iter()
+                .map(|q| {
+                    q.map(|q| QuantizerJson {
+                        scale: q.scale,
+                        zero_point: q.zero_point,
+                    })
+                })
+                .collect()
+        }),
         estimator: h.estimator.map(|e| EstimatorJson {
             height_index: e.height_index,
             velocity_index: e.velocity_index,

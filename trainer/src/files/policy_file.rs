@@ -134,6 +134,18 @@ pub fn reencode(bytes: &[u8], encoding: WeightEncoding) -> Result<Vec<u8>> {
     )?)
 }
 
+/// The policy in `bytes` with its dense layers running in integers as `mode` says (format
+/// version 5, see [`phaserl_export::encode_integer`]), from its decoded f32 values.
+pub fn reencode_integer(bytes: &[u8], mode: &phaserl_export::IntegerMode) -> Result<Vec<u8>> {
+    let file = phaserl_export::PolicyFile::parse(bytes)?;
+    let values: Vec<f32> = file.values().collect();
+    Ok(phaserl_export::encode_integer_to_vec(
+        file.header(),
+        &values,
+        mode,
+    )?)
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed to disk,
 /// then renamed over `path`. A reader never sees a half-written file, and a failure leaves any
 /// previous file untouched.

@@ -81,6 +81,10 @@ pub struct BenchArgs {
     /// quantization: an episode log the policy recorded (`eval --record`).
     #[arg(long)]
     log: Option<std::path::PathBuf>,
+    /// quantization: further exports of the same policy to measure beside the re-encodings
+    /// (an integer export, `export --activations i8`), one row each.
+    #[arg(long = "with", value_name = "FILE")]
+    with: Vec<std::path::PathBuf>,
     /// Print one JSON line per measurement instead of a table.
     #[arg(long)]
     json: bool,

@@ -142,8 +142,23 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
         );
         outln!("|---|---:|---:|---:|---:|---:|---:|");
     }
+    let mut candidates = Vec::new();
     for encoding in [WeightEncoding::F32, WeightEncoding::F16, WeightEncoding::I8] {
-        let bytes = policy_file::reencode(&reference, encoding)?;
+        candidates.push((
+            encoding.name(),
+            policy_file::reencode(&reference, encoding)?,
+        ));
+    }
+    for path in &a.with {
+        let bytes = policy_file::read_policy(path)?;
+        let file = phaserl_export::PolicyFile::parse(&bytes)?;
+        let label = match (file.encoding(), file.integer().is_some()) {
+            (WeightEncoding::I8, true) => "i8, integer",
+            (encoding, _) => encoding.name(),
+        };
+        candidates.push((label, bytes));
+    }
+    for (label, bytes) in candidates {
         let mut runner = Runner::new(&bytes)?;
         let got = runner.answers(&inputs)?;
         let (max_output_error, mean_output_error) = errors(
@@ -187,7 +202,7 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
             },
         )?;
         let row = Row {
-            weights: encoding.name(),
+            weights: label,
             file_bytes: bytes.len(),
             weight_bytes,
             us_per_action: 1e6 / rate,
