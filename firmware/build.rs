@@ -28,6 +28,12 @@ fn main() {
     println!("cargo:rerun-if-env-changed=PHASERL_FIRMWARE_DATA");
     println!("cargo:rerun-if-env-changed=PHASERL_FIRMWARE_POLICY");
 
+    println!("cargo:rerun-if-env-changed=PHASERL_FIRMWARE_PEER");
+    println!("cargo::rustc-check-cfg=cfg(peer)");
+    if let Some(cmsis) = std::env::var_os("PHASERL_FIRMWARE_PEER") {
+        build_peer(Path::new(&cmsis), &out);
+    }
+
     let alone = std::env::var_os("PHASERL_FIRMWARE_POLICY");
     let policies: Vec<PathBuf> = match &alone {
         Some(one) => vec![PathBuf::from(one)],
@@ -83,4 +89,50 @@ fn main() {
          static CASES: &[Case] = &[\n{cases}];\n"
     );
     std::fs::write(out.join("data.rs"), data).unwrap();
+}
+
+/// `PHASERL_FIRMWARE_PEER=DIR` (a checkout of ARM-software/CMSIS-NN): CMSIS-NN's per-channel
+/// fully connected layer and `peers/cmsis_nn_fc.c` compiled with Debian's `arm-none-eabi-gcc`
+/// at `-O3` for this target's core, archived and linked, and `cfg(peer)` set so that the
+/// firmware measures it beside the runtime (`src/peer.rs`). Only the two C files the layer needs
+/// are compiled; nothing of CMSIS-NN enters the runtime.
+fn build_peer(cmsis: &Path, out: &Path) {
+    let target = std::env::var("TARGET").unwrap();
+    let cpu: &[&str] = match target.as_str() {
+        "thumbv7em-none-eabihf" => &["-mcpu=cortex-m4", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+        "thumbv7m-none-eabi" => &["-mcpu=cortex-m3", "-mfloat-abi=soft"],
+        other => panic!("PHASERL_FIRMWARE_PEER: no CMSIS-NN build for {other}"),
+    };
+    let sources = [
+        cmsis.join("Source/FullyConnectedFunctions/arm_fully_connected_per_channel_s8.c"),
+        cmsis.join("Source/NNSupportFunctions/arm_nn_vec_mat_mult_t_per_ch_s8.c"),
+        Path::new("peers/cmsis_nn_fc.c").to_path_buf(),
+    ];
+    println!("cargo:rerun-if-changed=peers/cmsis_nn_fc.c");
+    let mut objects = Vec::new();
+    for (i, src) in sources.iter().enumerate() {
+        let obj = out.join(format!("peer{i}.o"));
+        let status = std::process::Command::new("arm-none-eabi-gcc")
+            .args(cpu)
+            .args(["-mthumb", "-O3", "-ffunction-sections", "-c"])
+            .arg(format!("-I{}", cmsis.join("Include").display()))
+            .arg(src)
+            .arg("-o")
+            .arg(&obj)
+            .status()
+            .expect("arm-none-eabi-gcc (Debian's gcc-arm-none-eabi) builds the peer");
+        assert!(status.success(), "compiling {}", src.display());
+        objects.push(obj);
+    }
+    let lib = out.join("libcmsis_nn_peer.a");
+    let _ = std::fs::remove_file(&lib);
+    let status = std::process::Command::new("arm-none-eabi-ar")
+        .arg("crs")
+        .arg(&lib)
+        .args(&objects)
+        .status()
+        .expect("arm-none-eabi-ar");
+    assert!(status.success(), "archiving the peer");
+    println!("cargo:rustc-link-lib=static=cmsis_nn_peer");
+    println!("cargo:rustc-cfg=peer");
 }

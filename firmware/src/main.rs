@@ -21,6 +21,9 @@ use panic_semihosting as _;
 use phaserl_runtime::format::Log;
 use phaserl_runtime::{Observation, Policy, Workspace, replay};
 
+#[cfg(peer)]
+mod peer;
+
 /// One embedded policy and, if there is one, its episode log.
 struct Case {
     name: &'static str,
@@ -214,6 +217,10 @@ fn main() -> ! {
     for case in CASES {
         ok &= replay_case(case, ws, state);
         ok &= measure_case(case, per_tick, ws, state);
+        #[cfg(peer)]
+        {
+            ok &= peer::compare(case, per_tick, ws);
+        }
     }
     hprintln!("{}", if ok { "all replays exact" } else { "FAILED" });
     debug::exit(if ok {

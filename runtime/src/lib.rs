@@ -21,7 +21,7 @@ pub mod replay;
 pub use error::{Error, Result};
 pub use estimator::PhaseEstimator;
 pub use gru::RecurrentState;
-pub use network::{Buffers, LayerInput, Observation, Quantized, SliceWorkspace, Workspace};
+pub use network::{Buffers, Observation, SliceWorkspace, Workspace};
 pub use policy::{Action, Decision, Policy};
 pub use replay::replay;
 
@@ -41,6 +41,12 @@ pub mod math {
             blend, check_dsp, coefficient, divide_by_power_of_two, quantize, requantize,
         };
     }
+}
+
+/// What [`Policy::decide_probed`] shows of each layer as the network runs: its input as f32
+/// values, or the int8 values an integer layer hands the next.
+pub mod probe {
+    pub use crate::network::{LayerInput, Quantized};
 }
 
 /// The types of the file format ([`phaserl_export`]) that appear in the runtime's own

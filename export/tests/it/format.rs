@@ -131,12 +131,12 @@ fn rejections() {
         Error::UnsupportedVersion {
             found: 9,
             oldest: 2,
-            supported: 4
+            supported: 5
         }
     );
     assert_eq!(
         PolicyFile::parse(&b).unwrap_err().to_string(),
-        "unsupported policy format version 9 (this reader reads versions 2 to 4)"
+        "unsupported policy format version 9 (this reader reads versions 2 to 5)"
     );
     // Version 1 (before GRU layers) is refused too; version 2 files still load.
     let mut b = good.clone();

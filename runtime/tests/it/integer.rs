@@ -13,7 +13,8 @@ use phaserl_export::{
 };
 use phaserl_runtime::math::integer::{blend, coefficient, quantize, requantize};
 use phaserl_runtime::math::{ControlPoints, PhaseFunction, PhaseTable, activate, phase_inputs};
-use phaserl_runtime::{Error, LayerInput, Observation, Policy, RecurrentState, Workspace};
+use phaserl_runtime::probe::LayerInput;
+use phaserl_runtime::{Error, Observation, Policy, RecurrentState, Workspace};
 
 fn payload(h: &Header<'_>) -> Vec<f32> {
     let n = Layout::of(h).unwrap().len;

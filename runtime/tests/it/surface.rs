@@ -67,10 +67,10 @@ fn readme_names() -> BTreeSet<String> {
 fn the_root_is_small_and_the_readme_lists_it() {
     let root = root_names();
     // The firmware API (policy, decision, action, the buffers, recurrent state, estimator,
-    // observation, replay, error, result) and the two modules for the rest, `math` and
-    // `format`.
+    // observation, replay, error, result) and the three modules for the rest, `math`,
+    // `format` and `probe`.
     assert!(
-        root.len() <= 14,
+        root.len() <= 15,
         "the root exports {} names: {root:?}",
         root.len()
     );

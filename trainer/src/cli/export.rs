@@ -42,7 +42,7 @@ pub(super) struct ExportArgs {
     /// The policy file (a `phase` policy for `--table`).
     policy: PathBuf,
     /// Weight sets to sample around the cycle: a precomputed phase table.
-    #[arg(long, value_name = "N", required_unless_present = "weights")]
+    #[arg(long, value_name = "N", required_unless_present_any = ["weights", "activations"])]
     table: Option<usize>,
     /// How a phase between samples is served.
     #[arg(long, value_enum, default_value = "linear", requires = "table")]

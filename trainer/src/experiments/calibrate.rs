@@ -2,7 +2,8 @@
 //! f32 policy meets on its own greedy rollouts, turned into int8 quantizers.
 
 use phaserl_export::{IntegerMode, LayerSpec, PolicyFile, Quantizer};
-use phaserl_runtime::{LayerInput, Policy};
+use phaserl_runtime::Policy;
+use phaserl_runtime::probe::LayerInput;
 
 use crate::experiments::eval::{EvalStats, evaluate_probed};
 use crate::experiments::run::{EnvSpec, GRID_FRAME};
@@ -126,8 +127,9 @@ mod tests {
         let q = quantizer(0.0, 5.1);
         assert_eq!(q.zero_point, -128);
         assert!((q.scale - 0.02).abs() < 1e-7);
+        // -128 + 127.5 = -0.5, rounded away from zero.
         let q = quantizer(-1.0, 1.0);
-        assert_eq!(q.zero_point, 0);
+        assert_eq!(q.zero_point, -1);
         let q = quantizer(-3.0, 1.0);
         // 0 maps to -128 + 3/4 * 255 = 63.25 -> 63.
         assert_eq!(q.zero_point, 63);

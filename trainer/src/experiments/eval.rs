@@ -1,7 +1,8 @@
 //! Greedy evaluation through the runtime crate: the numbers reported are the ones a device
 //! running the exported bytes would produce.
 
-use phaserl_runtime::{Action, LayerInput, Observation, Policy, SliceWorkspace};
+use phaserl_runtime::probe::LayerInput;
+use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;

@@ -167,7 +167,7 @@ fn quantized_exports_act_replay_and_are_measured() {
         let qs = q.to_str().unwrap();
         let said = ok(&phaserl(&["export", ps, "--weights", w, "--out", qs]));
         assert!(
-            said.contains(&format!("weights {w}, format version 4")),
+            said.contains(&format!("weights {w}, activations f32, format version 4")),
             "{said}"
         );
         let len = std::fs::metadata(&q).unwrap().len();
@@ -235,4 +235,190 @@ fn quantized_exports_act_replay_and_are_measured() {
         err.contains("--table") || err.contains("--weights"),
         "{err}"
     );
+}
+
+/// `export --weights i8 --activations i8 --calibrate-episodes N --env freeway`: a version 5 file
+/// calibrated on that task's greedy rollouts, that inspect describes layer by layer,
+/// that acts and records a log which replays bit for bit, and that `bench --with` measures
+/// beside the re-encodings; the integer flags are refused where they cannot apply, before any
+/// work.
+#[test]
+fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
+    let _scratch = scratch();
+    let p = tmp("int-f32.phrl");
+    let ps = p.to_str().unwrap();
+    ok(&phaserl(&[
+        "init",
+        "--arch",
+        "30,16,5",
+        "--variant",
+        "phase",
+        "--seed",
+        "4",
+        "--out",
+        ps,
+    ]));
+    let q = tmp("int.phrl");
+    let qs = q.to_str().unwrap();
+    let said = ok(&phaserl(&[
+        "export",
+        ps,
+        "--weights",
+        "i8",
+        "--activations",
+        "i8",
+        "--calibrate-episodes",
+        "3",
+        "--env",
+        "freeway",
+        "--out",
+        qs,
+    ]));
+    assert!(
+        said.contains("calibrated on freeway:8:8,pi:0 over 3 greedy episodes (seed 2026"),
+        "{said}"
+    );
+    assert!(said.contains("activations i8, format version 5"), "{said}");
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["inspect", qs, "--json"]))).unwrap();
+    assert_eq!(j["format_version"], 5);
+    let integer = j["integer"].as_array().unwrap();
+    assert_eq!(integer.len(), 2);
+    assert!(
+        integer.iter().all(|q| q["scale"].as_f64().unwrap() > 0.0),
+        "{j}"
+    );
+    let text = ok(&phaserl(&["inspect", qs]));
+    assert!(
+        text.contains("layer 0: int8 input") && text.contains("requantized into the next layer")
+    );
+    assert!(text.contains("layer 1: int8 input") && text.contains("dequantized to f32"));
+    let log = tmp("int.log");
+    let ls = log.to_str().unwrap();
+    ok(&phaserl(&[
+        "eval",
+        qs,
+        "--env",
+        "freeway",
+        "--episodes",
+        "3",
+        "--record",
+        ls,
+    ]));
+    let replayed: serde_json::Value =
+        serde_json::from_str(&ok(&phaserl(&["replay", ls, "--policy", qs, "--json"]))).unwrap();
+    assert!(replayed["matched"].as_u64().unwrap() > 0, "{replayed}");
+    assert_eq!(replayed["exact"], true, "{replayed}");
+    let f32_log = tmp("int-f32.log");
+    ok(&phaserl(&[
+        "eval",
+        ps,
+        "--env",
+        "freeway",
+        "--episodes",
+        "3",
+        "--record",
+        f32_log.to_str().unwrap(),
+    ]));
+    let rows = ok(&phaserl(&[
+        "bench",
+        "--what",
+        "quantization",
+        "--policy",
+        ps,
+        "--log",
+        f32_log.to_str().unwrap(),
+        "--with",
+        qs,
+        "--rounds",
+        "1",
+        "--json",
+    ]));
+    let last: serde_json::Value = serde_json::from_str(rows.lines().last().unwrap()).unwrap();
+    assert_eq!(last["weights"], "i8, integer");
+    let e = last["max_output_error"].as_f64().unwrap();
+    assert!(e > 0.0 && e < 0.5, "{last}");
+    let out = tmp("never.phrl");
+    let os = out.to_str().unwrap();
+    for (args, says) in [
+        (
+            vec!["--activations", "i8", "--calibrate-episodes", "3"],
+            "--weights i8",
+        ),
+        (
+            vec![
+                "--weights",
+                "f16",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "3",
+            ],
+            "--weights i8",
+        ),
+        (
+            vec!["--weights", "i8", "--activations", "i8"],
+            "--calibrate-episodes",
+        ),
+        (
+            vec![
+                "--weights",
+                "i8",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "0",
+            ],
+            "at least 1",
+        ),
+        (
+            vec!["--weights", "i8", "--calibrate-episodes", "3"],
+            "--activations i8",
+        ),
+        (
+            vec![
+                "--weights",
+                "i8",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "3",
+                "--setting",
+                "8:8,pi:0",
+            ],
+            "need --env",
+        ),
+        (
+            vec![
+                "--weights",
+                "i8",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "3",
+                "--env",
+                "hopper-v5",
+            ],
+            "observation",
+        ),
+        // An untrained policy names no task to calibrate on.
+        (
+            vec![
+                "--weights",
+                "i8",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "3",
+            ],
+            "give --env",
+        ),
+    ] {
+        let mut all = vec!["export", ps];
+        all.extend(&args);
+        all.extend(["--out", os]);
+        let err = fails_cleanly(&phaserl(&all));
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote a file");
+    }
 }
