@@ -252,7 +252,7 @@ pub(crate) enum Output<'y> {
     Values(&'y mut [f32]),
 }
 
-/// One weight set's rows and biases, cut once per layer and consumed row by row.
+/// One weight set's rows and biases, cut once per layer.
 #[derive(Clone, Copy)]
 struct Set<'a> {
     rows: &'a [u8],
@@ -260,20 +260,13 @@ struct Set<'a> {
 }
 
 impl<'a> Set<'a> {
-    /// The next row (`n` bytes) and its bias; an empty row and 0 once the set is used up (a
-    /// checked file never gets there). Plain slicing rather than iterator adapters: zipping
-    /// four sets' iterators is not inlined on the Cortex-M and costs a call per output.
+    /// Row `o` (`n` bytes) and its bias; an empty row and 0 past the end (a checked file never
+    /// gets there). One bounds check each, where the four sets of a phase layer are read at
+    /// the same row.
     #[inline(always)]
-    fn next(&mut self, n: usize) -> (&'a [u8], i32) {
-        let (row, rows) = self.rows.split_at_checked(n).unwrap_or((&[], &[]));
-        let (b, bias) = self.bias.split_at_checked(4).unwrap_or((&[], &[]));
-        self.rows = rows;
-        self.bias = bias;
-        let b = match b {
-            [a, b, c, d] => i32::from_le_bytes([*a, *b, *c, *d]),
-            _ => 0,
-        };
-        (row, b)
+    fn row(self, o: usize, n: usize) -> (&'a [u8], i32) {
+        let row = self.rows.get(o * n..o * n + n).unwrap_or(&[]);
+        (row, i32_at(self.bias, o))
     }
 }
 
@@ -340,16 +333,16 @@ impl<'a> IntegerLayer<'a> {
     /// two outputs a pass.
     fn forward_set(&self, s: usize, xs: &[f32], out: &mut Output<'_>) -> bool {
         let (n, mut finite) = (self.inputs, true);
-        let mut set = self.set(s);
+        let set = self.set(s);
         let whole = self.outputs / 2 * 2;
         for o in (0..whole).step_by(2) {
-            let ((r0, b0), (r1, b1)) = (set.next(n), set.next(n));
+            let ((r0, b0), (r1, b1)) = (set.row(o, n), set.row(o + 1, n));
             let [a0, a1] = dot2(r0, r1, xs, n);
             finite &= self.emit(o, a0.wrapping_add(b0), out);
             finite &= self.emit(o + 1, a1.wrapping_add(b1), out);
         }
         if whole < self.outputs {
-            let (r0, b0) = set.next(n);
+            let (r0, b0) = set.row(whole, n);
             let [a0, _] = dot2(r0, r0, xs, n);
             finite &= self.emit(whole, a0.wrapping_add(b0), out);
         }
@@ -375,9 +368,9 @@ impl<'a> IntegerLayer<'a> {
         match cps.used {
             1 => self.forward_set(i0, xs, &mut out),
             2 => {
-                let (mut s0, mut s1) = (self.set(i0), self.set(i1));
+                let (s0, s1) = (self.set(i0), self.set(i1));
                 for o in 0..self.outputs {
-                    let ((r0, b0), (r1, b1)) = (s0.next(n), s1.next(n));
+                    let ((r0, b0), (r1, b1)) = (s0.row(o, n), s1.row(o, n));
                     let [a0, a1] = dot2(r0, r1, xs, n);
                     let t = blend([c0, c1], [a0.wrapping_add(b0), a1.wrapping_add(b1)]);
                     finite &= self.emit(o, t, &mut out);
@@ -385,10 +378,9 @@ impl<'a> IntegerLayer<'a> {
                 finite
             }
             _ => {
-                let mut sets = [i0, i1, i2, i3].map(|s| self.set(s));
+                let sets = [i0, i1, i2, i3].map(|s| self.set(s));
                 for o in 0..self.outputs {
-                    let [(r0, b0), (r1, b1), (r2, b2), (r3, b3)] =
-                        sets.each_mut().map(|s| s.next(n));
+                    let [(r0, b0), (r1, b1), (r2, b2), (r3, b3)] = sets.map(|s| s.row(o, n));
                     let [a0, a1, a2, a3] = dot4([r0, r1, r2, r3], xs, n);
                     let acc = [
                         a0.wrapping_add(b0),
