@@ -7,7 +7,16 @@ import pytest
 import phaserl
 from conftest import DATA
 
-FEED_FORWARD = ["q_phase", "q_phase_i8", "actor_phase", "actor_phase_f16", "actor_phase_i8"]
+FEED_FORWARD = [
+    "q_phase",
+    "q_phase_i8",
+    "q_phase_int",
+    "actor_phase",
+    "actor_phase_f16",
+    "actor_phase_i8",
+    "actor_phase_int",
+    "actor_table_int",
+]
 RECURRENT = ["drqn_phase", "drqn_phase_f16"]
 
 
@@ -113,7 +122,22 @@ def test_estimate_phase():
 
 
 @pytest.mark.parametrize(
-    "name", ["q_phase", "drqn_phase", "actor_phase", "actor_phase_f16", "actor_phase_i8", "q_phase_i8", "drqn_phase_f16", "hopper_phase_i8"]
+    "name",
+    [
+        "q_phase",
+        "drqn_phase",
+        "actor_phase",
+        "actor_phase_f16",
+        "actor_phase_i8",
+        "q_phase_i8",
+        "drqn_phase_f16",
+        "hopper_phase_i8",
+        "q_phase_int",
+        "drqn_phase_int",
+        "actor_phase_int",
+        "actor_table_int",
+        "hopper_phase_int",
+    ],
 )
 def test_replay_committed_logs(name):
     r = phaserl.replay(DATA / f"{name}.log", load(name))

@@ -92,7 +92,14 @@ fn rust_lines(bytes: &[u8]) -> Vec<String> {
 #[test]
 fn the_c_example_acts_like_rust_and_names_every_failure() {
     let exe = c_example();
-    for name in ["q_phase", "drqn_phase", "actor_phase"] {
+    for name in [
+        "q_phase",
+        "drqn_phase",
+        "actor_phase",
+        "q_phase_int",
+        "drqn_phase_int",
+        "actor_phase_int",
+    ] {
         let policy = root().join(format!("tests/data/{name}.phrl"));
         let log = root().join(format!("tests/data/{name}.log"));
         let out = Command::new(&exe).arg(&policy).arg(&log).output().unwrap();
