@@ -61,6 +61,10 @@ pub(super) struct ExportArgs {
     /// Seed of the calibration rollouts (keep it apart from the evaluation seed).
     #[arg(long, default_value_t = 2026)]
     calibrate_seed: u64,
+    /// The hidden layers' int8 ranges: from this percentile of the values seen to its
+    /// complement (100: the smallest and largest).
+    #[arg(long, value_name = "P", default_value_t = 100.0)]
+    calibrate_percentile: f64,
     /// The task to calibrate on (default: the one the policy was trained on).
     #[arg(long, value_enum)]
     env: Option<EnvArg>,
@@ -157,10 +161,24 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
     }
     let calibrate = a.calibrate(&PolicyFile::parse(&bytes)?)?;
     if let Some(Calibrate { spec, episodes }) = &calibrate {
-        let cal =
-            crate::experiments::calibrate::calibrate(spec, &bytes, *episodes, a.calibrate_seed)?;
-        let mode =
-            crate::experiments::calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges)?;
+        use crate::experiments::calibrate;
+        let mut cal = calibrate::calibrate(
+            spec,
+            &bytes,
+            *episodes,
+            a.calibrate_seed,
+            a.calibrate_percentile,
+        )?;
+        let dense_first = matches!(
+            PolicyFile::parse(&bytes)?.header().layers.first(),
+            Some(phaserl_export::LayerSpec::Dense(_))
+        );
+        if dense_first {
+            let (balanced, first) = calibrate::balance_inputs(&bytes, &cal.entries)?;
+            bytes = balanced;
+            cal.ranges[0] = first;
+        }
+        let mode = calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges)?;
         bytes = policy_file::reencode_integer(&bytes, &mode)?;
         outln!(
             "calibrated on {} over {} greedy episodes (seed {}, return {:.1} +- {:.1}):",

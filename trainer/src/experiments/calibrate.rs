@@ -14,13 +14,29 @@ use crate::{Error, Result};
 pub struct Calibration {
     /// Per layer, `(min, max)` over every entry of its input at every step.
     pub ranges: Vec<(f32, f32)>,
+    /// Per entry of the network's input (observation, then phase inputs), `(min, max)`.
+    pub entries: Vec<(f32, f32)>,
     /// The rollouts themselves.
     pub stats: EvalStats,
 }
 
 /// Runs `episodes` greedy episodes of the f32 policy `bytes` on `spec` (environment seed
-/// `seed`) through the runtime and records every layer's input range.
-pub fn calibrate(spec: &EnvSpec, bytes: &[u8], episodes: usize, seed: u64) -> Result<Calibration> {
+/// `seed`) through the runtime and records every layer's input range: for the first layer (and
+/// every entry of its input) the smallest and largest value; for the others, the
+/// `percentile`-th and `(100 - percentile)`-th percentiles of every value seen (`100`: the
+/// smallest and largest), which keeps a few outliers from coarsening every other value's step.
+pub fn calibrate(
+    spec: &EnvSpec,
+    bytes: &[u8],
+    episodes: usize,
+    seed: u64,
+    percentile: f64,
+) -> Result<Calibration> {
+    if !(50.0..=100.0).contains(&percentile) {
+        return Err(Error::Usage(format!(
+            "--calibrate-percentile {percentile}: give a percentile from 50 to 100"
+        )));
+    }
     let policy = Policy::from_bytes(bytes)?;
     if policy.file().integer().is_some() {
         return Err(Error::Usage(
@@ -30,16 +46,132 @@ pub fn calibrate(spec: &EnvSpec, bytes: &[u8], episodes: usize, seed: u64) -> Re
     let frames = (policy.observation_dim() / GRID_FRAME).max(1);
     let mut env = spec.build(None, seed, frames)?;
     let layers = policy.file().header().layers.len();
-    let mut ranges = vec![(f32::INFINITY, f32::NEG_INFINITY); layers];
+    let empty = (f32::INFINITY, f32::NEG_INFINITY);
+    let mut ranges = vec![empty; layers];
+    let mut entries = vec![empty; policy.file().header().network_inputs()];
+    let mut seen: Vec<Vec<f32>> = vec![Vec::new(); layers];
     let stats = evaluate_probed(&mut env, Some(&policy), episodes, seed, None, |l, input| {
         if let (LayerInput::Values(v), Some(r)) = (input, ranges.get_mut(l)) {
             for &x in v {
                 r.0 = r.0.min(x);
                 r.1 = r.1.max(x);
             }
+            if l == 0 {
+                for (e, &x) in entries.iter_mut().zip(v) {
+                    *e = (e.0.min(x), e.1.max(x));
+                }
+            } else if percentile < 100.0 {
+                seen[l].extend_from_slice(v);
+            }
         }
     })?;
-    Ok(Calibration { ranges, stats })
+    for (r, values) in ranges.iter_mut().zip(&mut seen).skip(1) {
+        if values.is_empty() {
+            continue;
+        }
+        values.sort_by(f32::total_cmp);
+        let at = |q: f64| values[((q / 100.0) * (values.len() - 1) as f64).round() as usize];
+        *r = (at(100.0 - percentile), at(percentile));
+    }
+    Ok(Calibration {
+        ranges,
+        entries,
+        stats,
+    })
+}
+
+/// The f32 policy `bytes` with its observation normalisation rewritten so that every observation
+/// entry spans `[-1, 1]` over the calibration rollouts, and the first layer's weights and biases
+/// rescaled to compute the same function: `x' = (x - c) / h` with `c` and `h` the centre and
+/// half-width of entry `i`'s range, `W' = W diag(h)` and `b' = b + W c` (in f64, each set of a
+/// phase layer alike; an entry that never moved keeps `h = 1`). Returns the new bytes and the
+/// first layer's input range.
+///
+/// One int8 scale then serves all entries of the first layer's input, where a raw observation
+/// would spend it on its widest entry (Hopper's velocities reach +-10 while its angles stay
+/// within +-1). The normalisation stays f32, as the file format's always is.
+pub fn balance_inputs(bytes: &[u8], entries: &[(f32, f32)]) -> Result<(Vec<u8>, (f32, f32))> {
+    use phaserl_export::layout::{LayerLayout, Layout};
+    let file = PolicyFile::parse(bytes)?;
+    let h = file.header();
+    let d = h.observation_dim as usize;
+    let inputs = h.network_inputs();
+    if entries.len() != inputs {
+        return Err(Error::Usage("calibration saw no step".into()));
+    }
+    let values: Vec<f32> = file.values().collect();
+    let old = file.layout();
+    let array = |r: &Option<std::ops::Range<usize>>| r.as_ref().map(|r| values[r.clone()].to_vec());
+    let (mean, std) = match (array(&old.observation_mean), array(&old.observation_std)) {
+        (Some(m), Some(s)) => (m, s),
+        _ => (vec![0.0; d], vec![1.0; d]),
+    };
+    // Entry i's centre and half-width, in the units of the current normalised input.
+    let (centre, half): (Vec<f64>, Vec<f64>) = entries[..d]
+        .iter()
+        .map(|&(lo, hi)| {
+            let (lo, hi) = (f64::from(lo), f64::from(hi));
+            let half = (hi - lo) / 2.0;
+            if half > 0.0 && half.is_finite() {
+                ((hi + lo) / 2.0, half)
+            } else {
+                (lo, 1.0)
+            }
+        })
+        .unzip();
+    let mut header = h.clone();
+    header.observation_norm = true;
+    let new = Layout::of(&header)?;
+    let mut payload = vec![0.0f32; new.len];
+    let (Some(m), Some(s)) = (&new.observation_mean, &new.observation_std) else {
+        return Err(Error::Usage(
+            "no normalisation in the rewritten layout".into(),
+        ));
+    };
+    for i in 0..d {
+        let (mu, sigma) = (f64::from(mean[i]), f64::from(std[i]));
+        payload[m.start + i] = (mu + sigma * centre[i]) as f32;
+        payload[s.start + i] = (sigma * half[i]) as f32;
+    }
+    for (new_r, old_r) in [
+        (&new.action_low, &old.action_low),
+        (&new.action_high, &old.action_high),
+    ] {
+        if let (Some(n), Some(o)) = (new_r, old_r) {
+            payload[n.clone()].copy_from_slice(&values[o.clone()]);
+        }
+    }
+    for (l, (nl, ol)) in new.layers.iter().zip(&old.layers).enumerate() {
+        for (ng, og) in nl.gates().zip(ol.gates()) {
+            payload[ng.weights.clone()].copy_from_slice(&values[og.weights.clone()]);
+            payload[ng.bias.clone()].copy_from_slice(&values[og.bias.clone()]);
+            let (LayerLayout::Dense(_), 0) = (nl, l) else {
+                continue;
+            };
+            // Fold the new normalisation into the first layer: every set, every output row.
+            let rows = ng.bias.len();
+            for r in 0..rows {
+                let row = ng.weights.start + r * inputs..ng.weights.start + (r + 1) * inputs;
+                let mut bias = f64::from(payload[ng.bias.start + r]);
+                for (i, w) in payload[row].iter_mut().enumerate().take(d) {
+                    bias += f64::from(*w) * centre[i];
+                    *w = (f64::from(*w) * half[i]) as f32;
+                }
+                payload[ng.bias.start + r] = bias as f32;
+            }
+        }
+    }
+    if !matches!(new.layers.first(), Some(LayerLayout::Dense(_))) {
+        return Err(Error::Usage(
+            "the first layer is a GRU: its inputs keep f32 activations".into(),
+        ));
+    }
+    let rest = entries[d..]
+        .iter()
+        .fold((-1.0f32, 1.0f32), |(lo, hi), &(a, b)| {
+            (lo.min(a), hi.max(b))
+        });
+    Ok((phaserl_export::encode_to_vec(&header, &payload)?, rest))
 }
 
 /// The int8 quantizer of values in `[lo, hi]`, TFLite's choice: the range widened to hold 0,
@@ -121,6 +253,83 @@ fn largest_weight_scales(file: &PolicyFile<'_>) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The balanced policy computes the original's outputs (up to f32 rounding) at every phase,
+    /// with every observation entry's calibrated range mapped onto [-1, 1].
+    #[test]
+    fn balancing_keeps_the_function() {
+        use crate::files::policy_file::{self, PolicyMeta};
+        use crate::nn::Mlp;
+        use phaserl_export::{Activation, Head, Provenance, Variant};
+        use phaserl_runtime::Workspace;
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(5);
+        let acts = [Activation::Relu, Activation::Tanh];
+        let mlp = Mlp::<f32>::new(
+            Variant::Functioned { control_points: 4 },
+            &[5, 12, 3],
+            &acts,
+            &mut rng,
+        )
+        .unwrap();
+        let (low, high) = ([-1.0f32; 3], [1.0f32; 3]);
+        let meta = PolicyMeta {
+            head: Head::Actor,
+            action_bounds: Some((&low, &high)),
+            estimator: None,
+            provenance: Provenance {
+                environment: "test",
+                algorithm: "init",
+                seed: 5,
+                training_steps: 0,
+                trainer_version: "test",
+            },
+        };
+        let bytes = policy_file::encode(&mlp, &meta).unwrap();
+        let entries = [
+            (-10.0, 10.0),
+            (0.0, 1.0),
+            (-0.5, 2.5),
+            (3.0, 3.0),
+            (-1e-3, 1e-3),
+        ];
+        let (balanced, first) = balance_inputs(&bytes, &entries).unwrap();
+        assert_eq!(first, (-1.0, 1.0));
+        let file = PolicyFile::parse(&balanced).unwrap();
+        assert!(file.header().observation_norm);
+        let (a, b) = (
+            Policy::from_bytes(&bytes).unwrap(),
+            Policy::from_bytes(&balanced).unwrap(),
+        );
+        let mut ws = Workspace::<16>::new();
+        for t in 0..40 {
+            let t = t as f32;
+            let obs = [
+                8.0 * (0.3 * t).sin(),
+                0.5 + 0.5 * (0.7 * t).cos(),
+                1.0 + 1.5 * (0.2 * t).sin(),
+                3.0,
+                1e-3 * (1.3 * t).cos(),
+            ];
+            let phase = 0.37 * t;
+            let want = a.act(&mut ws, &obs, phase).unwrap().outputs.to_vec();
+            let got = b.act(&mut ws, &obs, phase).unwrap().outputs.to_vec();
+            for (w, g) in want.iter().zip(&got) {
+                assert!((w - g).abs() < 1e-4, "{t}: {want:?} {got:?}");
+            }
+            // Inside its calibrated range, every entry is inside [-1, 1] after the new
+            // normalisation (the constant entry sits at 0).
+            let layout = file.layout();
+            let (m, s) = (
+                file.array(layout.observation_mean.as_ref().unwrap()),
+                file.array(layout.observation_std.as_ref().unwrap()),
+            );
+            for (i, &x) in obs.iter().enumerate() {
+                let v = (x - m.get(i).unwrap()) / s.get(i).unwrap();
+                assert!((-1.0001..=1.0001).contains(&v), "entry {i}: {v}");
+            }
+        }
+    }
 
     #[test]
     fn zero_is_exact() {

@@ -77,7 +77,7 @@ impl<'a> Runner<'a> {
 
 #[derive(Serialize)]
 struct Row {
-    weights: &'static str,
+    weights: String,
     file_bytes: usize,
     weight_bytes: usize,
     us_per_action: f64,
@@ -145,17 +145,26 @@ pub(super) fn run(a: &BenchArgs) -> Result<()> {
     let mut candidates = Vec::new();
     for encoding in [WeightEncoding::F32, WeightEncoding::F16, WeightEncoding::I8] {
         candidates.push((
-            encoding.name(),
+            encoding.name().to_string(),
             policy_file::reencode(&reference, encoding)?,
         ));
     }
     for path in &a.with {
         let bytes = policy_file::read_policy(path)?;
         let file = phaserl_export::PolicyFile::parse(&bytes)?;
-        let label = match (file.encoding(), file.integer().is_some()) {
-            (WeightEncoding::I8, true) => "i8, integer",
-            (encoding, _) => encoding.name(),
+        let mut label = match (file.encoding(), file.integer().is_some()) {
+            (WeightEncoding::I8, true) => "i8, integer".to_string(),
+            (encoding, _) => encoding.name().to_string(),
         };
+        let variant = file.header().variant;
+        if variant.name()
+            != phaserl_export::PolicyFile::parse(&reference)?
+                .header()
+                .variant
+                .name()
+        {
+            label = format!("{label}, {}", variant.name());
+        }
         candidates.push((label, bytes));
     }
     for (label, bytes) in candidates {
