@@ -4,7 +4,7 @@
 # (seed 2026), and for the phase actors a 16-sample nearest table in integers too; then
 #  - accuracy: `phaserl bench --what quantization --with` over 10 logged greedy episodes of the
 #    f32 policy (seed 777), and the evaluation return of each over 100 episodes (MuJoCo) or
-#    1000 (grid worlds), seed 54321 for all;
+#    1000 (grid worlds), seed 54321 for all (and 12345 and 999 for the phase actors);
 #  - on the emulated Cortex-M4F and Cortex-M3: flash, RAM, stack and instructions per action
 #    from firmware/budgets.sh, f32 and integer in the same run;
 #  - the plain actor beside CMSIS-NN (firmware/peers/cmsis_nn.sh).
@@ -40,9 +40,9 @@ for body in hopper walker; do
 done
 echo '```'
 echo
-accuracy() { # NAME EPISODES ENV-FLAGS...
-  name=$1 episodes=$2
-  shift 2
+accuracy() { # NAME EPISODES SEEDS ENV-FLAGS...
+  name=$1 episodes=$2 seeds=$3
+  shift 3
   $B eval "$W/$name.phrl" "$@" --episodes 10 --seed 777 --record "$W/$name.log" > /dev/null
   echo "### $name"
   echo
@@ -53,22 +53,25 @@ accuracy() { # NAME EPISODES ENV-FLAGS...
   # shellcheck disable=SC2086
   $B bench --what quantization --policy "$W/$name.phrl" --log "$W/$name.log" --rounds 3 $others
   echo
-  echo "| policy | evaluation return, $episodes episodes, seed 54321 (mean +- 95% CI) | mean steps |"
-  echo "|---|---:|---:|"
-  for p in "$name" "${name}_int" "${name}_t16_int"; do
-    [ -f "$W/$p.phrl" ] || continue
-    $B eval "$W/$p.phrl" "$@" --episodes "$episodes" --seed 54321 --json |
-      python3 -c 'import json,sys; d=json.load(sys.stdin); print("| %s | %.1f +- %.1f | %.1f |" % (sys.argv[1], d["mean_return"], d["return_ci95"], d["mean_steps"]))' "$p"
+  echo "| policy | evaluation seed | return, $episodes episodes (mean +- 95% CI) | mean steps |"
+  echo "|---|---:|---:|---:|"
+  for seed in $seeds; do
+    for p in "$name" "${name}_int" "${name}_t16_int"; do
+      [ -f "$W/$p.phrl" ] || continue
+      $B eval "$W/$p.phrl" "$@" --episodes "$episodes" --seed "$seed" --json |
+        python3 -c 'import json,sys; d=json.load(sys.stdin); print("| %s | %s | %.1f +- %.1f | %.1f |" % (sys.argv[1], sys.argv[2], d["mean_return"], d["return_ci95"], d["mean_steps"]))' "$p" "$seed"
+    done
   done
   echo
 }
 echo "## Accuracy"
 echo
-accuracy hopper_phase 100 --env hopper-v5
-accuracy walker_phase 100 --env walker2d-v5
-accuracy plain_actor 100 --env hopper-v5
-accuracy freeway_phase_dqn 1000 --env freeway --setting 8:8,pi:0
-accuracy wind_phase_drqn 1000 --env wind --p-wind 0.6
+# The protocol is seed 54321; two more seeds show how far 100 episodes resolve a return.
+accuracy hopper_phase 100 "54321 12345 999" --env hopper-v5
+accuracy walker_phase 100 "54321 12345 999" --env walker2d-v5
+accuracy plain_actor 100 "54321" --env hopper-v5
+accuracy freeway_phase_dqn 1000 "54321" --env freeway --setting 8:8,pi:0
+accuracy wind_phase_drqn 1000 "54321" --env wind --p-wind 0.6
 echo "## On the cores"
 echo
 firmware/budgets.sh \

@@ -180,7 +180,7 @@ pub(crate) fn dot2(r0: &[u8], r1: &[u8], xs: &[f32], n: usize) -> [i32; 2] {
 
 /// Whether this build's integer kernel gives the portable code's sums on `rounds` rounds of
 /// pseudo-random rows (extreme bytes included) and staged inputs of every length from 1 to 64
-/// (every tail, odd and even block counts), through [`dot2`] and [`dot4`]. Always true without
+/// (every tail, odd and even block counts), through the two- and four-row kernels. Always true without
 /// the `dsp` path, which it exists to check on the core itself (the firmware runs it).
 pub fn check_dsp(rounds: u32) -> bool {
     let mut seed = 0x9e37_79b9u32;
