@@ -15,6 +15,27 @@
 
 #![allow(unsafe_code)]
 
+/// One block of four inputs for both rows, as `asm!` template lines: the block's two staged
+/// words, then per row a weight word, its even and odd bytes unpacked and multiplied into the
+/// row's accumulator. The pointers advance past what was read.
+macro_rules! block {
+    () => {
+        concat!(
+            "ldrd {xa}, {xb}, [{px}], #8\n",
+            "ldr {w}, [{p0}], #4\n",
+            "sxtb16 {t}, {w}\n",
+            "smlad {a0}, {t}, {xa}, {a0}\n",
+            "sxtb16 {w}, {w}, ror #8\n",
+            "smlad {a0}, {w}, {xb}, {a0}\n",
+            "ldr {w}, [{p1}], #4\n",
+            "sxtb16 {t}, {w}\n",
+            "smlad {a1}, {t}, {xa}, {a1}\n",
+            "sxtb16 {w}, {w}, ror #8\n",
+            "smlad {a1}, {w}, {xb}, {a1}\n",
+        )
+    };
+}
+
 /// `[sum_i r0[i] x[i], sum_i r1[i] x[i]]` over `n` inputs, the staged words `xs` holding them
 /// as `integer.rs` lays them out (whole blocks two to a word, then the tail one to a word).
 /// `None` (nothing read) when a slice is shorter than `n` needs.
@@ -43,17 +64,7 @@ fn pair(r0: &[u8], r1: &[u8], xs: &[f32], n: usize) -> Option<[i32; 2]> {
         // above (`blocks` is at least 1). The pointers advance past what was read.
         unsafe {
             core::arch::asm!(
-                "ldrd {xa}, {xb}, [{px}], #8",
-                "ldr {w}, [{p0}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, {xa}, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, {xb}, {a0}",
-                "ldr {w}, [{p1}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, {xa}, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, {xb}, {a1}",
+                block!(),
                 px = inout(reg) px,
                 p0 = inout(reg) p0,
                 p1 = inout(reg) p1,
@@ -76,28 +87,8 @@ fn pair(r0: &[u8], r1: &[u8], xs: &[f32], n: usize) -> Option<[i32; 2]> {
         unsafe {
             core::arch::asm!(
                 "2:",
-                "ldrd {xa}, {xb}, [{px}], #8",
-                "ldr {w}, [{p0}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, {xa}, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, {xb}, {a0}",
-                "ldr {w}, [{p1}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, {xa}, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, {xb}, {a1}",
-                "ldrd {xa}, {xb}, [{px}], #8",
-                "ldr {w}, [{p0}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, {xa}, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, {xb}, {a0}",
-                "ldr {w}, [{p1}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, {xa}, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, {xb}, {a1}",
+                block!(),
+                block!(),
                 "subs {n}, {n}, #1",
                 "bne 2b",
                 px = inout(reg) px,
