@@ -28,14 +28,16 @@ integer() { # NAME EPISODES [EXPORT FLAGS...]
 echo "## Exports"
 echo
 echo '```'
-integer hopper_phase 10
-integer walker_phase 10
+# The phase actors read their observation as int16 (--input-bits 16: finer first-layer steps,
+# the layer's sums still int32); the plain actor as int8, as CMSIS-NN's s8 layer takes it.
+integer hopper_phase 10 --input-bits 16
+integer walker_phase 10 --input-bits 16
 integer plain_actor 10
 integer freeway_phase_dqn 100
 integer wind_phase_drqn 100
 for body in hopper walker; do
   cp "$W/${body}_phase.phrl" "$W/${body}_t16.phrl"
-  integer "${body}_t16" 10 --table 16 --interp nearest
+  integer "${body}_t16" 10 --table 16 --interp nearest --input-bits 16
   mv "$W/${body}_t16_int.phrl" "$W/${body}_phase_t16_int.phrl"
 done
 echo '```'

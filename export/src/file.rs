@@ -266,6 +266,7 @@ impl<'a> PolicyFile<'a> {
             multipliers: get(m),
             shifts: get(sh),
             input,
+            input_bits: mode.input_bits,
             output: mode.output(layer),
         })
     }

@@ -27,7 +27,15 @@ pub struct Quantizer {
 pub struct IntegerMode {
     /// Per layer, input to output.
     pub inputs: heapless::Vec<Option<Quantizer>, MAX_LAYERS>,
+    /// Bits of the integers that f32 values are quantized to where an integer layer reads
+    /// them (the network's input, or a GRU's output): 8 (int8 with the quantizer's zero point),
+    /// or 16 (symmetric int16: zero point 0, `q` in `-32767..=32767`), for layers of at most
+    /// [`MAX_WIDE_INPUTS`] inputs so that their int32 sums cannot overflow.
+    pub input_bits: u8,
 }
+
+/// Most inputs a layer may read as 16-bit integers: `512 * 127 * 32767 < 2^31`.
+pub const MAX_WIDE_INPUTS: usize = 512;
 
 impl IntegerMode {
     /// The quantizer of layer `layer`'s input, if that layer runs in integers.
@@ -63,6 +71,22 @@ impl IntegerMode {
         if self.inputs.iter().all(Option::is_none) {
             return Err(Error::Shape("integer mode with no integer layer"));
         }
+        match self.input_bits {
+            8 => {}
+            16 => {
+                for (l, layer) in header.layers.iter().enumerate() {
+                    let Some(q) = self.input(l) else { continue };
+                    let from_f32 = l == 0 || self.input(l - 1).is_none();
+                    if from_f32 && q.zero_point != 0 {
+                        return Err(Error::Value("a 16-bit input has zero point 0"));
+                    }
+                    if from_f32 && layer.inputs() > MAX_WIDE_INPUTS {
+                        return Err(Error::Shape("a 16-bit input layer has at most 512 inputs"));
+                    }
+                }
+            }
+            _ => return Err(Error::Value("input bits must be 8 or 16")),
+        }
         Ok(())
     }
 }
@@ -84,6 +108,9 @@ pub struct IntegerDense<'a> {
     pub shifts: &'a [u8],
     /// The quantizer of the layer's input.
     pub input: Quantizer,
+    /// Bits an f32 input is quantized to ([`IntegerMode::input_bits`]); an input that is the
+    /// previous integer layer's output is always 8-bit.
+    pub input_bits: u8,
     /// The quantizer of its output, when it requantizes.
     pub output: Option<Quantizer>,
 }

@@ -13,6 +13,7 @@
 //! inputs past the last whole block follow, one per word (low half).
 
 use phaserl_export::Activation;
+use phaserl_export::Quantizer;
 use phaserl_export::integer::{IntegerDense, i32_at};
 
 use crate::phase::ControlPoints;
@@ -179,7 +180,8 @@ pub(crate) fn dot2(r0: &[u8], r1: &[u8], xs: &[f32], n: usize) -> [i32; 2] {
 }
 
 /// Whether this build's integer kernel gives the portable code's sums on `rounds` rounds of
-/// pseudo-random rows (extreme bytes included) and staged inputs of every length from 1 to 64
+/// pseudo-random rows (extreme bytes included) and staged inputs (8- and 16-bit) of every length
+/// from 1 to 64
 /// (every tail, odd and even block counts), through the two- and four-row kernels. Always true without
 /// the `dsp` path, which it exists to check on the core itself (the firmware runs it).
 pub fn check_dsp(rounds: u32) -> bool {
@@ -205,9 +207,11 @@ pub fn check_dsp(rounds: u32) -> bool {
             }
             let mut xs = [0.0f32; 64];
             for j in 0..n {
-                let v = match round % 2 {
+                // int8 inputs less their zero point, their extremes, and 16-bit inputs.
+                let v = match round % 3 {
                     0 => (next() % 511) as i32 - 255,
-                    _ => [-255, 255][next() as usize % 2],
+                    1 => [-255, 255][next() as usize % 2],
+                    _ => (next() % 65535) as i32 - 32767,
                 };
                 put(&mut xs, j, n, v);
             }
@@ -221,18 +225,26 @@ pub fn check_dsp(rounds: u32) -> bool {
     ok
 }
 
-/// Stages an f32 vector for an integer layer: each value quantized ([`quantize`]) and offset by
-/// the zero point, into `staged` (at least [`staged_words`] of `x.len()` words).
-pub(crate) fn stage(x: &[f32], scale: f32, zero_point: i8, staged: &mut [f32]) {
+/// Stages an f32 vector for an integer layer, into `staged` (at least [`staged_words`] of
+/// `x.len()` words): with 8 bits, each value quantized ([`quantize`]) and offset by the zero
+/// point; with 16, as [`quantize_wide`].
+pub(crate) fn stage(x: &[f32], q: Quantizer, bits: u8, staged: &mut [f32]) {
     let n = x.len();
     for (j, &v) in x.iter().enumerate() {
-        put(
-            staged,
-            j,
-            n,
-            quantize(v, scale, zero_point) - i32::from(zero_point),
-        );
+        let value = if bits == 16 {
+            quantize_wide(v, q.scale)
+        } else {
+            quantize(v, q.scale, q.zero_point) - i32::from(q.zero_point)
+        };
+        put(staged, j, n, value);
     }
+}
+
+/// Quantizes one f32 to a symmetric 16-bit integer: `clamp(round(x / scale), -32767, 32767)`,
+/// the division in f32 and the rounding to nearest with halves away from zero.
+#[inline]
+pub fn quantize_wide(x: f32, scale: f32) -> i32 {
+    (libm::roundf(x / scale) as i32).clamp(-32767, 32767)
 }
 
 /// One integer dense layer over the file's arrays.
@@ -424,7 +436,7 @@ mod tests {
 
     #[test]
     fn portable_kernel_checks_itself() {
-        assert!(check_dsp(2));
+        assert!(check_dsp(3));
     }
 
     #[test]

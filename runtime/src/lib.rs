@@ -38,7 +38,8 @@ pub mod math {
     /// The integer layers' rounding steps (format version 5), as `FORMAT.md` writes them down.
     pub mod integer {
         pub use crate::integer::{
-            blend, check_dsp, coefficient, divide_by_power_of_two, quantize, requantize,
+            blend, check_dsp, coefficient, divide_by_power_of_two, quantize, quantize_wide,
+            requantize,
         };
     }
 }

@@ -328,8 +328,8 @@ impl<'a> Network<'a> {
             match layer {
                 Layer::Integer(l) => {
                     if !staged {
-                        let q = l.arrays.input;
-                        integer::stage(&src[..width], q.scale, q.zero_point, dst);
+                        let (q, bits) = (l.arrays.input, l.arrays.input_bits);
+                        integer::stage(&src[..width], q, bits, dst);
                         core::mem::swap(&mut src, &mut dst);
                     }
                     let xs = &src[..integer::staged_words(width)];

@@ -53,7 +53,7 @@ $B act $D/actor_table_int.phrl --obs "$OBS" --record $D/actor_table_int.log > /d
 if [ -n "${HOPPER:-}" ]; then
   $B export "$HOPPER" --weights i8 --out $D/hopper_phase_i8.phrl
   $B eval $D/hopper_phase_i8.phrl --env hopper-v5 --episodes 1 --seed 54321 --record $D/hopper_phase_i8.log --record-steps 40
-  $B export "$HOPPER" --weights i8 --activations i8 --calibrate-episodes 10 --out $D/hopper_phase_int.phrl
+  $B export "$HOPPER" --weights i8 --activations i8 --calibrate-episodes 10 --input-bits 16 --out $D/hopper_phase_int.phrl
   $B eval $D/hopper_phase_int.phrl --env hopper-v5 --episodes 1 --seed 54321 --record $D/hopper_phase_int.log --record-steps 40
 fi
 

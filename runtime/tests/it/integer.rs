@@ -11,7 +11,7 @@ use phaserl_export::{
     Activation, Error as FormatError, GruSpec, Header, IntegerMode, LayerSpec, PolicyFile,
     Quantizer, Variant, encode_integer_to_vec, encode_to_vec,
 };
-use phaserl_runtime::math::integer::{blend, coefficient, quantize, requantize};
+use phaserl_runtime::math::integer::{blend, coefficient, quantize, quantize_wide, requantize};
 use phaserl_runtime::math::{ControlPoints, PhaseFunction, PhaseTable, activate, phase_inputs};
 use phaserl_runtime::probe::LayerInput;
 use phaserl_runtime::{Error, Observation, Policy, RecurrentState, Workspace};
@@ -58,7 +58,23 @@ fn mode(layers: &[LayerSpec]) -> IntegerMode {
         };
         inputs.push(q).unwrap();
     }
-    IntegerMode { inputs }
+    IntegerMode {
+        inputs,
+        input_bits: 8,
+    }
+}
+
+/// [`mode`] with the network's input quantized to 16 bits (symmetric: zero point 0).
+fn wide(layers: &[LayerSpec]) -> IntegerMode {
+    let mut m = mode(layers);
+    m.input_bits = 16;
+    if let Some(Some(q)) = m.inputs.first_mut() {
+        *q = Quantizer {
+            scale: 2.0 / 32767.0,
+            zero_point: 0,
+        };
+    }
+    m
 }
 
 /// The weight sets and coefficients a phase selects, as `FORMAT.md` says.
@@ -107,7 +123,10 @@ fn reference(file: &PolicyFile<'_>, obs: &[f32], phase: f32) -> Vec<f32> {
         if let Some(v) = values.take() {
             q = v
                 .iter()
-                .map(|&v| quantize(v, arrays.input.scale, arrays.input.zero_point))
+                .map(|&v| match arrays.input_bits {
+                    16 => quantize_wide(v, arrays.input.scale),
+                    _ => quantize(v, arrays.input.scale, arrays.input.zero_point),
+                })
                 .collect();
         }
         let z_in = i64::from(arrays.input.zero_point);
@@ -181,15 +200,20 @@ fn observations() -> Vec<[f32; 3]> {
 
 const PHASES: [f32; 8] = [0.0, 0.3, 1.1, 2.9, std::f32::consts::PI, 4.4, 5.7, -2.0];
 
-/// Every variant and network: the runtime's integer outputs are the reference's bits, and the
-/// probe sees each requantized layer's int8 values as the reference computes them.
+/// Every variant and network, with an 8- and a 16-bit input: the runtime's integer outputs are
+/// the reference's bits.
 #[test]
 fn integer_layers_match_the_reference() {
     let mut checked = 0;
-    for variant in VARIANTS {
+    for (variant, wide_input) in VARIANTS.iter().flat_map(|&v| [(v, false), (v, true)]) {
         for layers in networks(3 + variant.extra_inputs() as u32) {
             let h = header(variant, &layers);
-            let bytes = encode_integer_to_vec(&h, &payload(&h), &mode(&layers)).unwrap();
+            let m = if wide_input {
+                wide(&layers)
+            } else {
+                mode(&layers)
+            };
+            let bytes = encode_integer_to_vec(&h, &payload(&h), &m).unwrap();
             let file = PolicyFile::parse(&bytes).unwrap();
             assert_eq!(file.version(), 5);
             let mut ws = Workspace::<64>::new();
@@ -210,7 +234,7 @@ fn integer_layers_match_the_reference() {
             }
         }
     }
-    assert_eq!(checked, VARIANTS.len() * 3 * 12 * PHASES.len());
+    assert_eq!(checked, 2 * VARIANTS.len() * 3 * 12 * PHASES.len());
 }
 
 /// The probe shows the int8 activations between integer layers, in range and with the
@@ -282,7 +306,10 @@ fn calibrated(float: &[u8], layers: usize) -> IntegerMode {
         let zero_point = (-128.0 - lo / scale).round() as i8;
         inputs.push(Some(Quantizer { scale, zero_point })).unwrap();
     }
-    IntegerMode { inputs }
+    IntegerMode {
+        inputs,
+        input_bits: 8,
+    }
 }
 
 /// Integer outputs stay near the f32 policy's when the ranges are calibrated: the largest
@@ -366,6 +393,36 @@ fn gru_layers_keep_f32_activations() {
             assert!((a - b).abs() < 0.1, "{a} {b}");
         }
     }
+}
+
+/// A 16-bit input needs zero point 0 and at most 512 inputs; bits other than 8 and 16 are refused.
+#[test]
+fn wide_inputs_are_checked() {
+    let layers = networks(3).remove(0);
+    let h = header(Variant::NoPhase, &layers);
+    let mut m = wide(&layers);
+    m.inputs[0] = Some(Quantizer {
+        scale: 0.01,
+        zero_point: 3,
+    });
+    assert!(matches!(
+        encode_integer_to_vec(&h, &payload(&h), &m),
+        Err(FormatError::Value(_))
+    ));
+    let mut m = mode(&layers);
+    m.input_bits = 12;
+    assert!(matches!(
+        encode_integer_to_vec(&h, &payload(&h), &m),
+        Err(FormatError::Value(_))
+    ));
+    let big = [dense(600, 4, Activation::Linear)];
+    let hb = header(Variant::NoPhase, &big);
+    let mut hb = hb;
+    hb.observation_dim = 600;
+    assert!(matches!(
+        encode_integer_to_vec(&hb, &payload(&hb), &wide(&big)),
+        Err(FormatError::Shape(_))
+    ));
 }
 
 /// Rewrites the CRC-32 after a deliberate change, so that the value checks are what refuses.

@@ -65,6 +65,11 @@ pub(super) struct ExportArgs {
     /// complement (100: the smallest and largest).
     #[arg(long, value_name = "P", default_value_t = 100.0)]
     calibrate_percentile: f64,
+    /// Bits the network's f32 input is quantized to for the first integer layer: 8 (int8, as
+    /// TFLite and CMSIS-NN take it; the default) or 16 (symmetric int16, finer; the layer's sums
+    /// stay int32).
+    #[arg(long, value_name = "BITS")]
+    input_bits: Option<u8>,
     /// The task to calibrate on (default: the one the policy was trained on).
     #[arg(long, value_enum)]
     env: Option<EnvArg>,
@@ -82,16 +87,19 @@ pub(super) struct ExportArgs {
     out: PathBuf,
 }
 
-/// The integer export's checked settings: the calibration task and episodes.
+/// The integer export's checked settings: the calibration task and episodes, and the bits of
+/// the quantized network input.
 struct Calibrate {
     spec: EnvSpec,
     episodes: usize,
+    input_bits: u8,
 }
 
 impl ExportArgs {
     /// Validates the integer flags before any work: `None` for an f32-activation export.
     fn calibrate(&self, file: &PolicyFile<'_>) -> Result<Option<Calibrate>> {
         let calibration_flags = self.calibrate_episodes.is_some()
+            || self.input_bits.is_some()
             || self.env.is_some()
             || self.setting.is_some()
             || self.p_wind.is_some()
@@ -99,8 +107,8 @@ impl ExportArgs {
         if self.activations == ActivationsArg::F32 {
             if calibration_flags {
                 return Err(Error::Usage(
-                    "--calibrate-episodes, --env, --setting, --p-wind and --directions calibrate \
-                     an integer export: add --activations i8"
+                    "--calibrate-episodes, --input-bits, --env, --setting, --p-wind and \
+                     --directions calibrate an integer export: add --activations i8"
                         .into(),
                 ));
             }
@@ -144,7 +152,18 @@ impl ExportArgs {
                 })?
             }
         };
-        Ok(Some(Calibrate { spec, episodes }))
+        let input_bits = match self.input_bits {
+            None | Some(8) => 8,
+            Some(16) => 16,
+            Some(b) => {
+                return Err(Error::Usage(format!("--input-bits {b}: give 8 or 16")));
+            }
+        };
+        Ok(Some(Calibrate {
+            spec,
+            episodes,
+            input_bits,
+        }))
     }
 }
 
@@ -160,7 +179,12 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
         bytes = crate::files::phase_table::tabulate(&bytes, samples, interpolation)?;
     }
     let calibrate = a.calibrate(&PolicyFile::parse(&bytes)?)?;
-    if let Some(Calibrate { spec, episodes }) = &calibrate {
+    if let Some(Calibrate {
+        spec,
+        episodes,
+        input_bits,
+    }) = &calibrate
+    {
         use crate::experiments::calibrate;
         let mut cal = calibrate::calibrate(
             spec,
@@ -178,7 +202,7 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
             bytes = balanced;
             cal.ranges[0] = first;
         }
-        let mode = calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges)?;
+        let mode = calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges, *input_bits)?;
         bytes = policy_file::reencode_integer(&bytes, &mode)?;
         outln!(
             "calibrated on {} over {} greedy episodes (seed {}, return {:.1} +- {:.1}):",

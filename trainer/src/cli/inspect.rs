@@ -81,7 +81,12 @@ pub(super) fn inspect(a: InspectArgs) -> Result<()> {
                 let last = mode.output(l).is_none();
                 match q {
                     Some(q) => outln!(
-                        "    layer {l}: int8 input (scale {:e}, zero point {}), {}",
+                        "    layer {l}: int{} input (scale {:e}, zero point {}), {}",
+                        if l == 0 || mode.input(l - 1).is_none() {
+                            mode.input_bits
+                        } else {
+                            8
+                        },
                         q.scale,
                         q.zero_point,
                         if last {

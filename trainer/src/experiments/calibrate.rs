@@ -200,8 +200,14 @@ fn with_scale(lo: f32, scale: f32) -> Quantizer {
 /// The integer mode for `file` from calibrated input `ranges`: every dense layer in integers,
 /// GRU layers in f32. Where a layer requantizes into the next, the next layer's scale is raised
 /// if needed above `input scale * largest weight scale`, so that every requantization
-/// multiplier is below 1 (the format has no left shift).
-pub fn integer_mode(file: &PolicyFile<'_>, ranges: &[(f32, f32)]) -> Result<IntegerMode> {
+/// multiplier is below 1 (the format has no left shift). With `input_bits` 16, the layers that
+/// read f32 values (the first, or one after a GRU) quantize them to symmetric int16:
+/// `scale = max(|lo|, |hi|) / 32767`, zero point 0.
+pub fn integer_mode(
+    file: &PolicyFile<'_>,
+    ranges: &[(f32, f32)],
+    input_bits: u8,
+) -> Result<IntegerMode> {
     let layers = &file.header().layers;
     if ranges.len() != layers.len() || ranges.iter().any(|(lo, hi)| lo > hi) {
         return Err(Error::Usage(
@@ -213,6 +219,23 @@ pub fn integer_mode(file: &PolicyFile<'_>, ranges: &[(f32, f32)]) -> Result<Inte
         .zip(ranges)
         .map(|(l, &(lo, hi))| matches!(l, LayerSpec::Dense(_)).then(|| quantizer(lo, hi)))
         .collect();
+    if input_bits == 16 {
+        for l in 0..layers.len() {
+            let from_f32 = l == 0 || inputs[l - 1].is_none();
+            if let (true, Some(q)) = (from_f32, &mut inputs[l]) {
+                let (lo, hi) = ranges[l];
+                let largest = lo.abs().max(hi.abs());
+                *q = Quantizer {
+                    scale: if largest > 0.0 {
+                        largest / 32767.0
+                    } else {
+                        1.0 / 32767.0
+                    },
+                    zero_point: 0,
+                };
+            }
+        }
+    }
     let largest = largest_weight_scales(file);
     for l in 0..layers.len().saturating_sub(1) {
         if let (Some(this), Some(next)) = (inputs[l], inputs[l + 1]) {
@@ -224,6 +247,7 @@ pub fn integer_mode(file: &PolicyFile<'_>, ranges: &[(f32, f32)]) -> Result<Inte
     }
     let mut mode = IntegerMode {
         inputs: heapless::Vec::new(),
+        input_bits,
     };
     for q in inputs {
         mode.inputs

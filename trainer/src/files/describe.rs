@@ -100,6 +100,9 @@ struct InspectJson<'a> {
     /// f32 activations); absent for f32 activations. Weights and biases are shown decoded.
     #[serde(skip_serializing_if = "Option::is_none")]
     integer: Option<Vec<Option<QuantizerJson>>>,
+    /// Format version 5: bits of the quantized f32 input of the first integer layer (8 or 16).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    input_bits: Option<u8>,
     provenance: ProvenanceJson<'a>,
     crc32: u32,
     bytes: usize,
@@ -195,6 +198,7 @@ pub fn json(bytes: &[u8]) -> Result<String> {
                 })
                 .collect()
         }),
+        input_bits: file.integer().map(|m| m.input_bits),
         estimator: h.estimator.map(|e| EstimatorJson {
             height_index: e.height_index,
             velocity_index: e.velocity_index,

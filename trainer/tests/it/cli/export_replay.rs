@@ -293,6 +293,30 @@ fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
         text.contains("layer 0: int8 input") && text.contains("requantized into the next layer")
     );
     assert!(text.contains("layer 1: int8 input") && text.contains("dequantized to f32"));
+    let wide = tmp("int16.phrl");
+    let said = ok(&phaserl(&[
+        "export",
+        ps,
+        "--weights",
+        "i8",
+        "--activations",
+        "i8",
+        "--calibrate-episodes",
+        "3",
+        "--env",
+        "freeway",
+        "--input-bits",
+        "16",
+        "--out",
+        wide.to_str().unwrap(),
+    ]));
+    assert!(said.contains("format version 5"), "{said}");
+    let text = ok(&phaserl(&["inspect", wide.to_str().unwrap()]));
+    assert!(
+        text.contains("layer 0: int16 input") && text.contains("zero point 0"),
+        "{text}"
+    );
+    assert!(text.contains("layer 1: int8 input"), "{text}");
     let log = tmp("int.log");
     let ls = log.to_str().unwrap();
     ok(&phaserl(&[
@@ -400,6 +424,25 @@ fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
                 "hopper-v5",
             ],
             "observation",
+        ),
+        (
+            vec![
+                "--weights",
+                "i8",
+                "--activations",
+                "i8",
+                "--calibrate-episodes",
+                "3",
+                "--env",
+                "freeway",
+                "--input-bits",
+                "12",
+            ],
+            "give 8 or 16",
+        ),
+        (
+            vec!["--weights", "i8", "--input-bits", "16"],
+            "--activations i8",
         ),
         // An untrained policy names no task to calibrate on.
         (
