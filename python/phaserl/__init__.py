@@ -2,6 +2,9 @@
 
 - ``Policy.load(path_or_bytes)`` runs a ``.phrl`` policy through the same runtime as
   ``phaserl act`` and the firmware, so it gives the same outputs bit for bit.
+- ``from_onnx(path)`` and ``from_sb3(path, vecnormalize=...)`` import plain MLP policies
+  trained elsewhere (an ONNX graph; a Stable-Baselines3 TD3, DDPG, SAC or DQN model) as a
+  ``Policy``; ``Policy.save(path)`` writes its ``.phrl`` file.
 - ``replay(log, policy)`` replays an episode log bit for bit.
 - Importing the package registers ``phaserl/FreewayOnRamp-v0`` and
   ``phaserl/FlyingWithWind-v0`` with Gymnasium.
@@ -16,7 +19,10 @@ from ._phaserl import (
     PolicyFileError,
     PolicyInputError,
     TrainingError,
+    UnsupportedModelError,
     __version__,
+    from_onnx,
+    from_sb3,
     replay,
 )
 from .envs import FlyingWithWind, FreewayOnRamp, register_envs
@@ -33,7 +39,10 @@ __all__ = [
     "PolicyInputError",
     "TrainResult",
     "TrainingError",
+    "UnsupportedModelError",
     "__version__",
+    "from_onnx",
+    "from_sb3",
     "register_envs",
     "replay",
     "train",

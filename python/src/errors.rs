@@ -24,6 +24,12 @@ create_exception!(
 );
 create_exception!(
     phaserl,
+    UnsupportedModelError,
+    PyValueError,
+    "A model from another framework (ONNX, Stable-Baselines3) that phaserl cannot import: an unsupported operator or layer, a non-float type, a dynamic shape."
+);
+create_exception!(
+    phaserl,
     TrainingError,
     PyException,
     "Training stopped: a setting that does not fit the environment, or a write that failed."
@@ -52,6 +58,7 @@ pub fn trainer(e: phaserl_trainer::Error) -> PyErr {
         E::Runtime(r) => runtime(r),
         E::File { .. } | E::Export(_) => PolicyFileError::new_err(e.to_string()),
         E::Io { .. } => PyOSError::new_err(e.to_string()),
+        E::Import { .. } => UnsupportedModelError::new_err(e.to_string()),
         E::Usage(m) | E::Mismatch(m) => PyValueError::new_err(m),
         E::RunExists { .. } => PyValueError::new_err(format!("{e}: pass force=True to replace it")),
         _ => TrainingError::new_err(e.to_string()),

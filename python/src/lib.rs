@@ -6,6 +6,7 @@
 
 mod env;
 mod errors;
+mod imports;
 mod policy;
 mod train;
 
@@ -21,11 +22,17 @@ fn _phaserl(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<errors::PolicyInputError>(),
     )?;
     m.add("TrainingError", py.get_type::<errors::TrainingError>())?;
+    m.add(
+        "UnsupportedModelError",
+        py.get_type::<errors::UnsupportedModelError>(),
+    )?;
     m.add_class::<policy::Policy>()?;
     m.add_class::<env::GridWorld>()?;
     m.add_function(wrap_pyfunction!(policy::replay, m)?)?;
     m.add_function(wrap_pyfunction!(env::random_actions, m)?)?;
     m.add_function(wrap_pyfunction!(train::train, m)?)?;
+    m.add_function(wrap_pyfunction!(imports::from_onnx, m)?)?;
+    m.add_function(wrap_pyfunction!(imports::from_sb3, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -142,6 +142,15 @@ impl Policy {
     }
 }
 
+impl Policy {
+    /// A policy from file bytes it takes over, checked once.
+    pub(crate) fn from_owned(bytes: Vec<u8>) -> PyResult<Self> {
+        let loaded =
+            Loaded::try_new(bytes, |b| RuntimePolicy::from_bytes(b)).map_err(errors::runtime)?;
+        Ok(Policy { loaded })
+    }
+}
+
 #[pymethods]
 impl Policy {
     /// Loads a policy from a path or from its bytes; the file is checked (CRC, layout, values)
@@ -159,9 +168,18 @@ impl Policy {
                 "Policy.load takes a path (str or os.PathLike) or the file's bytes",
             ));
         };
-        let loaded =
-            Loaded::try_new(bytes, |b| RuntimePolicy::from_bytes(b)).map_err(errors::runtime)?;
-        Ok(Policy { loaded })
+        Policy::from_owned(bytes)
+    }
+
+    /// The policy file's bytes.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, self.loaded.borrow_owner())
+    }
+
+    /// Writes the policy file to `path` atomically (a temporary file, then a rename).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        phaserl_trainer::files::policy_file::write_atomic(&path, self.loaded.borrow_owner())
+            .map_err(errors::trainer)
     }
 
     /// Everything in the file, as `phaserl inspect --json` prints it.

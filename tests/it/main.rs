@@ -10,6 +10,7 @@
 mod bad_input;
 mod c_api;
 mod estimator;
+mod import;
 mod no_alloc;
 mod no_std_build;
 mod phase_table;

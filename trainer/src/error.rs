@@ -10,6 +10,15 @@ pub enum Error {
     /// A policy file could not be written or read.
     #[error("policy file: {0}")]
     Export(#[from] phaserl_export::Error),
+    /// A model from another framework (ONNX, Stable-Baselines3) cannot be imported: which file,
+    /// and one line naming what in it (a node and its operator, a tensor, a key) is refused.
+    #[error("{path}: {what}")]
+    Import {
+        /// The model file.
+        path: String,
+        /// What is refused, and why.
+        what: String,
+    },
     /// A policy file or episode log that was read is not valid: which file, and why.
     #[error("{path}: {source}")]
     File {

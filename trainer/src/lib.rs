@@ -11,6 +11,7 @@ pub mod envs;
 mod error;
 pub mod experiments;
 pub mod files;
+pub mod import;
 pub mod nn;
 
 pub use error::{Error, Result};

@@ -29,6 +29,8 @@ mod demo;
 mod eval;
 mod export;
 mod footprint;
+mod import_onnx;
+mod import_sb3;
 mod init;
 mod inspect;
 mod output;
@@ -43,6 +45,8 @@ use demo::{DemoArgs, demo};
 use eval::{EvalArgs, eval};
 use export::{ExportArgs, export};
 use footprint::{FootprintArgs, footprint};
+use import_onnx::{ImportOnnxArgs, import_onnx};
+use import_sb3::{ImportSb3Args, import_sb3};
 use init::{InitArgs, init};
 use inspect::{InspectArgs, inspect};
 use plot::{PlotArgs, plot};
@@ -98,6 +102,12 @@ enum Command {
     /// Re-export a `phase` policy as a precomputed phase table (N weight sets around the cycle,
     /// served by nearest sample or linear interpolation).
     Export(ExportArgs),
+    /// Import a feed-forward policy from an ONNX model (Gemm or MatMul + Add layers, Relu,
+    /// Tanh, Sigmoid) as a plain policy file.
+    ImportOnnx(ImportOnnxArgs),
+    /// Import a Stable-Baselines3 TD3, DDPG, SAC or DQN policy (its .zip or a safetensors state
+    /// dict, with its VecNormalize statistics) as a plain policy file.
+    ImportSb3(ImportSb3Args),
 }
 
 /// Parses `args` (program name first) and runs the command.
@@ -135,6 +145,8 @@ where
         Command::Rollout(a) => rollout(a),
         Command::Export(a) => export(a),
         Command::Plot(a) => plot(a),
+        Command::ImportOnnx(a) => import_onnx(a),
+        Command::ImportSb3(a) => import_sb3(a),
     };
     done.map_err(in_flag_words)
 }
@@ -170,7 +182,7 @@ mod tests {
     fn every_command_has_help() {
         let cli = Cli::command();
         let names: Vec<&str> = cli.get_subcommands().map(|c| c.get_name()).collect();
-        assert_eq!(names.len(), 13, "{names:?}");
+        assert_eq!(names.len(), 15, "{names:?}");
         for sub in cli.get_subcommands() {
             assert!(
                 sub.get_about().is_some(),

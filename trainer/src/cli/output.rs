@@ -46,3 +46,28 @@ pub fn write_out(args: std::fmt::Arguments<'_>) {
         std::process::exit(1);
     }
 }
+
+/// The one summary `import-onnx` and `import-sb3` print of what they wrote.
+pub(super) fn report_import(
+    model: &std::path::Path,
+    mlp: &crate::import::ImportedMlp,
+    out: &std::path::Path,
+    len: usize,
+) {
+    let mut widths = vec![mlp.observation_dim().to_string()];
+    widths.extend(mlp.layers.iter().map(|l| l.outputs.to_string()));
+    let activations: Vec<&str> = mlp.layers.iter().map(|l| l.activation.name()).collect();
+    let head = match &mlp.bounds {
+        Some(b) => format!("actor, bounds low {:?} high {:?}", b.low, b.high),
+        None => "Q-values, greedy".into(),
+    };
+    outln!(
+        "imported {} ({}): {} ({}), {head}, input normalisation: {}",
+        model.display(),
+        mlp.source,
+        widths.join("-"),
+        activations.join(", "),
+        if mlp.norm.is_some() { "yes" } else { "none" }
+    );
+    outln!("wrote {} ({len} bytes, f32 weights)", out.display());
+}

@@ -133,6 +133,48 @@ impl<T: Scalar> Mlp<T> {
         })
     }
 
+    /// A network from given layers and their parameters, laid out as in the policy file (an
+    /// imported model's). The layers must chain from `observation_dim` plus the variant's
+    /// extra inputs, and `params` must hold exactly their weights and biases.
+    pub fn from_layers(
+        variant: Variant,
+        observation_dim: usize,
+        layers: Vec<DenseShape>,
+        params: Vec<T>,
+    ) -> Result<Self, crate::Error> {
+        refuse_tables(variant)?;
+        let mut inputs = observation_dim + variant.extra_inputs();
+        for (i, l) in layers.iter().enumerate() {
+            if l.inputs != inputs || l.outputs == 0 || l.control_points != variant.control_points()
+            {
+                return Err(crate::Error::Mismatch(format!(
+                    "layer {i} ({}x{}, {} weight sets) does not follow a {inputs}-wide input of a \
+                     {} network",
+                    l.outputs,
+                    l.inputs,
+                    l.control_points,
+                    variant.name()
+                )));
+            }
+            inputs = l.outputs;
+        }
+        let expected: usize = layers.iter().map(DenseShape::param_len).sum();
+        if layers.is_empty() || params.len() != expected {
+            return Err(crate::Error::Mismatch(format!(
+                "{} layers need {expected} parameters, got {}",
+                layers.len(),
+                params.len()
+            )));
+        }
+        Ok(Mlp {
+            variant,
+            observation_dim,
+            norm: None,
+            layers,
+            params,
+        })
+    }
+
     /// Sets the observation normalisation.
     pub fn with_norm(mut self, norm: ObsNorm) -> Self {
         self.norm = Some(norm);

@@ -530,14 +530,7 @@ fn the_guides_command_blocks_run_as_written() {
                         let d = std::env::temp_dir()
                             .join(format!("phaserl-docs-{}-{stem}", std::process::id()));
                         let _ = std::fs::remove_dir_all(&d);
-                        let data = d.join("tests/data");
-                        std::fs::create_dir_all(&data).unwrap();
-                        for entry in std::fs::read_dir(root.join("tests/data")).unwrap() {
-                            let entry = entry.unwrap();
-                            if entry.file_type().unwrap().is_file() {
-                                std::fs::copy(entry.path(), data.join(entry.file_name())).unwrap();
-                            }
-                        }
+                        copy_tree(&root.join("tests/data"), &d.join("tests/data"));
                         TempDir(d)
                     });
                     for (line, command) in commands(block) {
@@ -662,5 +655,19 @@ fn the_no_std_example_in_the_runtime_guide_is_the_example() {
             expected.get(at),
             expected.join("\n")
         );
+    }
+}
+
+/// Copies the folder `from` with everything under it to `to`.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
     }
 }

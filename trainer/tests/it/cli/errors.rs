@@ -423,3 +423,63 @@ fn flags_that_would_do_nothing_are_refused() {
         "5,0",
     ]));
 }
+
+/// `import-onnx` and `import-sb3` refuse what they cannot import in one line naming it, and
+/// write what they can as a policy the other commands take.
+#[test]
+fn imports_write_policies_or_refuse_in_one_line() {
+    let _scratch = scratch();
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/import");
+    let d = |f: &str| data.join(f).to_str().unwrap().to_owned();
+    let out = tmp("imported.phrl");
+    let o = out.to_str().unwrap();
+    for (args, words) in [
+        (
+            vec!["import-onnx", &d("refuse_conv.onnx")],
+            "node 'conv1' (Conv)",
+        ),
+        (
+            vec!["import-onnx", &d("refuse_dynamic.onnx")],
+            "dynamic shape",
+        ),
+        (
+            vec!["import-onnx", &d("refuse_float64_input.onnx")],
+            "float64",
+        ),
+        (
+            vec!["import-onnx", &d("q_helper.onnx"), "--action-low", "-1"],
+            "an actor's",
+        ),
+        (
+            vec![
+                "import-onnx",
+                &d("actor_torch.onnx"),
+                "--action-low",
+                "-1,-1,-1",
+            ],
+            "one per action dimension (2)",
+        ),
+        (vec!["import-sb3", &d("refuse_sb3_cnn.zip")], "CNN"),
+        (vec!["import-sb3", &d("q_helper.onnx")], "safetensors"),
+    ] {
+        let mut args = args;
+        args.extend(["--out", o]);
+        let err = fails_cleanly(&phaserl(&args));
+        assert!(
+            err.contains(words) && err.trim_end().lines().count() == 1,
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?} wrote a file");
+    }
+    ok(&phaserl(&[
+        "import-sb3",
+        &d("sb3_td3_pendulum.zip"),
+        "--vecnormalize",
+        &d("sb3_td3_pendulum_vecnormalize.pkl"),
+        "--out",
+        o,
+    ]));
+    let shown = ok(&phaserl(&["inspect", o]));
+    assert!(shown.contains("sb3-td3"), "{shown}");
+    ok(&phaserl(&["act", o, "--obs", "1,0,0.5"]));
+}
