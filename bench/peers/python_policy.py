@@ -1,13 +1,14 @@
 """The Python package's cost per decision, beside NumPy computing the same network.
 
-For a phase-functioned Q network from tests/data (30-8-8-5) and a Hopper-sized phase actor
-(11-400-300-3, random weights from `phaserl init`), it measures four things:
+For a phase-functioned Q network from tests/data (30-8-8-5), a Hopper-sized phase actor
+(11-400-300-3, random weights from `phaserl init`) and the plain (np) actor of the same shape,
+it measures four things:
 
 - `Policy.act` per call, against one decision in NumPy (the four control-point matrices of a
   layer stacked into one matrix, one matvec, then the cubic mix of the four output blocks).
 - `Policy.act_batch` over N rows with a phase each (GIL released, rows one after another in the
   runtime), against NumPy's batched formulation: one (N x in) @ (in x 4 out) matmul per layer,
-  then each row's cubic mix.
+  then each row's cubic mix (for the plain actor, one (N x in) @ (in x out) matmul).
 
 Each figure is the median of 7 rounds, on one thread (NumPy's BLAS is held to one). The NumPy network is built from `Policy.info()`'s
 weights, and its answers are checked against the runtime's: the float32 sums run in another
@@ -61,16 +62,22 @@ class NumpyNet:
     """The file's phase-functioned network in NumPy."""
 
     def __init__(self, info):
-        assert info["variant"] == "phase" and info["obs_norm"] is None
+        assert info["variant"] in ("phase", "np") and info["obs_norm"] is None
+        self.plain = info["variant"] == "np"
         self.layers = []
         for layer in info["layers"]:
             w = np.asarray(layer["weights"], dtype=np.float32)  # [cp][out][in]
             b = np.asarray(layer["bias"], dtype=np.float32)  # [cp][out]
             out, inp = w.shape[1], w.shape[2]
-            stacked = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(inp, K * out))  # in x (cp out)
+            stacked = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(inp, len(w) * out))  # in x (cp out)
             self.layers.append((stacked, b, out, ACT[layer["activation"]]))
 
     def batch(self, x, phases):
+        if self.plain:
+            h = x
+            for stacked, b, out, act in self.layers:
+                h = act(h @ stacked + b[0])
+            return h
         idx, c = catmull_rom(phases)
         rows = np.arange(len(x))[:, None]
         h = x
@@ -81,6 +88,8 @@ class NumpyNet:
         return h
 
     def one(self, x, phase):
+        if self.plain:
+            return self.batch(x[None, :], None)[0]
         idx, c = catmull_rom([phase])
         idx, c = idx[0], c[0]
         h = x
@@ -145,7 +154,17 @@ def main():
              "--seed", "3", "--out", str(actor)],
             check=True, capture_output=True,
         )
-        for name, path in (("q_phase 30-8-8-5", ROOT / "tests/data/q_phase.phrl"), ("phase actor 11-400-300-3", actor)):
+        plain = Path(d) / "plain.phrl"
+        subprocess.run(
+            [cli(), "init", "--arch", "11,400,300,3", "--variant", "np", "--head", "actor",
+             "--seed", "3", "--out", str(plain)],
+            check=True, capture_output=True,
+        )
+        for name, path in (
+            ("q_phase 30-8-8-5", ROOT / "tests/data/q_phase.phrl"),
+            ("phase actor 11-400-300-3", actor),
+            ("plain actor 11-400-300-3", plain),
+        ):
             print(json.dumps(measure(name, phaserl.Policy.load(path))), flush=True)
 
 

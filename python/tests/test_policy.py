@@ -94,11 +94,19 @@ def test_load_from_bytes_and_path_agree():
     assert phaserl.Policy.load(bytearray(raw)).info()["crc32"] == a.info()["crc32"]
 
 
-@pytest.mark.parametrize("name", ["q_phase", "actor_phase", "actor_phase_i8"])
-def test_act_batch_equals_act(name):
+@pytest.mark.parametrize("name", [*FEED_FORWARD, "hopper_phase_i8"])
+@pytest.mark.parametrize("rows, order", [(50, "sorted"), (203, "random")])
+def test_act_batch_equals_act(name, rows, order):
+    """Every row bit for bit `act`'s, whether the rows run four at a time (phases that share
+    weight sets; the batched kernels) or alone (the rest, and the rows left over)."""
     p = load(name)
-    obs = observations(p, 50, seed=3)
-    phases = None if p.has_estimator else np.linspace(0, 6.2, len(obs), dtype=np.float32)
+    obs = observations(p, rows, seed=3)
+    if p.has_estimator:
+        phases = None
+    elif order == "sorted":
+        phases = np.linspace(0, 6.2, len(obs), dtype=np.float32)
+    else:
+        phases = np.random.default_rng(5).uniform(-7, 13, len(obs)).astype(np.float32)
     outputs, actions = p.act_batch(obs, phases)
     assert outputs.shape == (len(obs), p.output_dim)
     for i, o in enumerate(obs):
