@@ -14,6 +14,7 @@
 """
 
 from ._phaserl import (
+    EnvironmentFailure,
     Policy,
     PolicyError,
     PolicyFileError,
@@ -31,6 +32,7 @@ from .training import TrainResult, train
 register_envs()
 
 __all__ = [
+    "EnvironmentFailure",
     "FlyingWithWind",
     "FreewayOnRamp",
     "Policy",

@@ -138,6 +138,8 @@ def train(
     seed: int = 1,
     out: str | os.PathLike | None = None,
     force: bool = False,
+    checkpoint_every: int = 0,
+    resume: bool = False,
     threads: int = 1,
     callback: Callable[[dict], Any] | None = None,
     progress: bool = False,
@@ -166,8 +168,20 @@ def train(
     environment's own randomness is seeded through its first ``reset(seed=...)``, which the
     trainer makes.
 
-    There are no checkpoints: the trainer cannot save a Python environment's state, so a run
-    cannot resume bit for bit.
+    With ``checkpoint_every=N`` (and ``out``), the run saves ``checkpoint.bin`` at the first
+    episode start after every ``N`` steps, and ``resume=True`` continues from the folder's
+    checkpoint (or starts afresh if it has none): the resumed run writes the same
+    ``policy.phrl`` and ``log.csv``, byte for byte, as one that was never stopped. The trainer
+    cannot save a Python environment's state, and need not: a checkpointed run seeds every
+    episode's ``reset(seed=...)`` from the run's own stream, and on resume resets with the
+    saved episode's seed again, checking that the observation it gets is the saved one. So any
+    environment whose ``reset(seed=...)`` determines its state resumes exactly (one that does
+    not is refused on resume). Seeding every reset is the one difference from a run without
+    checkpoints, whose resets after the first are unseeded.
+
+    An environment that raises, or gives a NaN or wrongly shaped observation, stops the run
+    with ``phaserl.EnvironmentFailure`` (a ``TrainingError``) naming the step, with the
+    original exception as its ``__cause__``; the last checkpoint stays as it was.
     """
     if algo not in ("dqn", "ddpg", "td3"):
         raise ValueError(f"unknown algo {algo!r}: dqn, ddpg or td3")
@@ -199,6 +213,8 @@ def train(
         "seed": int(seed),
         "out": None if out is None else os.fspath(out),
         "force": bool(force),
+        "checkpoint_every": int(checkpoint_every),
+        "resume": bool(resume),
         "threads": int(threads),
         "task": task,
         "frames": int(getattr(world, "frames", 1)) if task is not None else 1,

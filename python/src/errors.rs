@@ -35,6 +35,13 @@ create_exception!(
     "Training stopped: a setting that does not fit the environment, or a write that failed."
 );
 
+create_exception!(
+    phaserl,
+    EnvironmentFailure,
+    TrainingError,
+    "The environment failed during training: it raised, or gave a NaN or wrongly shaped observation. The message names the step; the original exception is the cause. The run's last checkpoint is left as it was."
+);
+
 /// A runtime error as the exception a caller would catch.
 pub fn runtime(e: phaserl_runtime::Error) -> PyErr {
     use phaserl_runtime::Error as E;

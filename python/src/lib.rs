@@ -23,6 +23,10 @@ fn _phaserl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add("TrainingError", py.get_type::<errors::TrainingError>())?;
     m.add(
+        "EnvironmentFailure",
+        py.get_type::<errors::EnvironmentFailure>(),
+    )?;
+    m.add(
         "UnsupportedModelError",
         py.get_type::<errors::UnsupportedModelError>(),
     )?;

@@ -17,7 +17,7 @@ use phaserl_trainer::algos::dqn::DqnConfig;
 use phaserl_trainer::algos::noise::Exploration;
 use phaserl_trainer::envs::{Action, ActionSpace, Environment, Step};
 use phaserl_trainer::experiments::custom::{self, CustomSpec, Learning};
-use phaserl_trainer::experiments::run::RunFolder;
+use phaserl_trainer::experiments::run::{Checkpointing, RunFolder};
 use phaserl_trainer::experiments::spec::{
     ACTOR_CRITIC_SETTINGS, DQN_SETTINGS, RunSpec, actor_critic_note, dqn_note,
 };
@@ -39,10 +39,31 @@ struct GymEnv<'py> {
     obs: Vec<f32>,
     phase: f32,
     failure: Failure,
+    /// With checkpoints: every reset the trainer leaves unseeded is seeded from this stream
+    /// (the `n`th with `seed_of(base, n)`), so that an episode's start is the seed that made it.
+    reset_stream: Option<u64>,
+    /// Resets so far.
+    resets: u64,
+    /// The seed of the last reset, if it had one.
+    last_seed: Option<u64>,
+    /// Steps so far, which the errors name.
+    steps: u64,
+}
+
+/// The `n`th reset seed of the stream `base` (SplitMix64's finaliser over `base + n`).
+fn seed_of(base: u64, n: u64) -> u64 {
+    let mut z = base.wrapping_add(n.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 impl<'py> GymEnv<'py> {
-    fn new(adapter: Bound<'py, PyAny>, failure: Failure) -> PyResult<Self> {
+    fn new(
+        adapter: Bound<'py, PyAny>,
+        failure: Failure,
+        reset_stream: Option<u64>,
+    ) -> PyResult<Self> {
         let dim: usize = adapter.getattr("observation_dim")?.extract()?;
         let actions: Option<usize> = adapter.getattr("actions")?.extract()?;
         let space = match actions {
@@ -58,11 +79,29 @@ impl<'py> GymEnv<'py> {
             obs: vec![0.0; dim],
             phase: 0.0,
             failure,
+            reset_stream,
+            resets: 0,
+            last_seed: None,
+            steps: 0,
         })
     }
 
-    fn fail(&mut self, e: PyErr) {
-        self.failure.borrow_mut().get_or_insert(e);
+    /// Records the run's first failure, as an [`errors::EnvironmentFailure`] that names the
+    /// step (and the call) where the environment gave it, with the original as its cause.
+    fn fail(&mut self, call: &str, e: PyErr) {
+        let py = self.adapter.py();
+        let named = errors::EnvironmentFailure::new_err(format!(
+            "step {}: the environment's {call}: {e}",
+            self.steps
+        ));
+        named.set_cause(py, Some(e));
+        self.failure.borrow_mut().get_or_insert(named);
+    }
+
+    fn try_reset(&mut self, seed: Option<u64>) -> PyResult<()> {
+        let answer = self.adapter.call_method1("reset", (seed,))?;
+        let (obs, phase): (Bound<'_, PyAny>, f32) = answer.extract()?;
+        self.take(&obs, phase)
     }
 
     /// Takes the observation and phase from the adapter's answer.
@@ -76,6 +115,11 @@ impl<'py> GymEnv<'py> {
                 self.obs.len()
             )));
         }
+        if let Some((i, v)) = obs.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "observation entry {i} is {v}, not a finite number"
+            )));
+        }
         self.obs
             .iter_mut()
             .zip(obs.iter())
@@ -87,6 +131,7 @@ impl<'py> GymEnv<'py> {
     fn try_step(&mut self, action: Action<'_>) -> PyResult<Step> {
         let py = self.adapter.py();
         py.check_signals()?;
+        self.steps += 1;
         let action = match action {
             Action::Discrete(i) => i.into_pyobject(py)?.into_any(),
             Action::Continuous(v) => PyArray1::from_slice(py, v).into_any(),
@@ -113,12 +158,11 @@ impl Environment for GymEnv<'_> {
     }
 
     fn reset(&mut self, seed: Option<u64>) {
-        let answer = self
-            .adapter
-            .call_method1("reset", (seed,))
-            .and_then(|a| a.extract::<(Bound<'_, PyAny>, f32)>());
-        if let Err(e) = answer.and_then(|(obs, phase)| self.take(&obs, phase)) {
-            self.fail(e);
+        let seed = seed.or_else(|| self.reset_stream.map(|base| seed_of(base, self.resets)));
+        self.resets += 1;
+        self.last_seed = seed;
+        if let Err(e) = self.try_reset(seed) {
+            self.fail("reset", e);
         }
     }
 
@@ -132,7 +176,7 @@ impl Environment for GymEnv<'_> {
 
     fn step(&mut self, action: Action<'_>) -> Step {
         self.try_step(action).unwrap_or_else(|e| {
-            self.fail(e);
+            self.fail("step", e);
             // Never used: the loop stops on the failure before it reads this step.
             Step {
                 reward: 0.0,
@@ -140,6 +184,43 @@ impl Environment for GymEnv<'_> {
                 truncated: false,
             }
         })
+    }
+
+    /// At an episode's start (the only place a run on a Python environment checkpoints), the
+    /// environment is what `reset(seed=last_seed)` made: the state is that seed, and the
+    /// counts.
+    fn save_state(&self) -> phaserl_trainer::Result<Vec<u8>> {
+        let seed = self.last_seed.ok_or_else(|| {
+            phaserl_trainer::Error::Checkpoint("the last reset had no seed".into())
+        })?;
+        let mut out = Vec::with_capacity(24);
+        for v in [seed, self.resets, self.steps] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        Ok(out)
+    }
+
+    /// Resets the environment with the saved seed: the episode's start again.
+    fn load_state(&mut self, state: &[u8]) -> phaserl_trainer::Result<()> {
+        let word = |i: usize| {
+            state
+                .get(8 * i..8 * i + 8)
+                .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+        };
+        let (Some(seed), Some(resets), Some(steps), 24) = (word(0), word(1), word(2), state.len())
+        else {
+            return Err(phaserl_trainer::Error::Checkpoint(
+                "not a Python environment's state".into(),
+            ));
+        };
+        (self.resets, self.last_seed, self.steps) = (resets, Some(seed), steps);
+        if let Err(e) = self.try_reset(Some(seed)) {
+            self.fail("reset", e);
+            return Err(phaserl_trainer::Error::Environment(
+                "the Python side raised".into(),
+            ));
+        }
+        Ok(())
     }
 
     fn take_error(&mut self) -> Option<phaserl_trainer::Error> {
@@ -298,6 +379,10 @@ pub struct Run {
     out: Option<PathBuf>,
     force: bool,
     threads: usize,
+    /// Steps between checkpoints (taken at the next episode start); 0 for none.
+    checkpoint_every: u64,
+    /// Continue from the run folder's checkpoint.
+    resume: bool,
     /// The CLI's words for the task, when it is one of phaserl's grid worlds (`env`, and
     /// `setting` or `p_wind` and `directions`); `None` for any other environment.
     task: Option<Task>,
@@ -337,9 +422,16 @@ pub fn train<'py>(
         out,
         force,
         threads,
+        checkpoint_every,
+        resume,
         task,
         frames,
     } = run;
+    if (checkpoint_every > 0 || resume) && out.is_none() {
+        return Err(PyValueError::new_err(
+            "checkpoint_every and resume need out=, the run folder the checkpoint lives in",
+        ));
+    }
     let (name, algo, variant) = (name.as_str(), algo.as_str(), variant.as_str());
     let variant = variant
         .parse::<Variant>()
@@ -377,7 +469,7 @@ pub fn train<'py>(
         return Err(PyValueError::new_err("steps must be at least 1"));
     }
     // The run folder's config.toml, as `phaserl train` writes it: the CLI's words for the task
-    // where it has them, and no checkpoints (checkpoint_every 0).
+    // where it has them.
     let settings = RunSpec {
         env: Some(task.as_ref().map_or(name, |t| t.env.as_str()).into()),
         setting: task.as_ref().and_then(|t| t.setting.clone()),
@@ -390,7 +482,7 @@ pub fn train<'py>(
             _ => None,
         },
         seed: Some(seed),
-        checkpoint_every: Some(0),
+        checkpoint_every: Some(checkpoint_every),
         ..settings
     };
     let spec = CustomSpec {
@@ -403,16 +495,23 @@ pub fn train<'py>(
     };
     let _claim = out
         .as_deref()
-        .map(|d| RunFolder::claim(d, false, force))
+        .map(|d| RunFolder::claim(d, resume, force))
         .transpose()
         .map_err(errors::trainer)?;
     if let Some(dir) = &out {
         settings.write_config(dir, &note).map_err(errors::trainer)?;
     }
     let failure: Failure = Rc::default();
-    let mut env = GymEnv::new(adapter, failure.clone())?;
+    // Checkpointed runs seed every reset from the run's own stream (see `GymEnv`).
+    let stream = (checkpoint_every > 0 || resume).then(|| seed_of(seed, u64::MAX));
+    let mut env = GymEnv::new(adapter, failure.clone(), stream)?;
+    let ck = out.as_deref().map(|dir| Checkpointing {
+        dir,
+        every: checkpoint_every,
+        resume,
+    });
     let mut episodes = Vec::new();
-    let result = custom::train(&mut env, &spec, out.as_deref(), |e| {
+    let result = custom::train(&mut env, &spec, out.as_deref(), ck, |e| {
         let d = match episode_dict(py, e) {
             Ok(d) => d,
             Err(err) => return env_fail(&failure, err),

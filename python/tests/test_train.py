@@ -111,16 +111,22 @@ def test_errors_reach_the_caller():
 
     env = gym.make("CartPole-v1")
     env.unwrapped._count = 0
-    with pytest.raises(RuntimeError, match="the robot fell over"):
+    with pytest.raises(phaserl.EnvironmentFailure, match="step 51: the environment's step: "
+                       "RuntimeError: the robot fell over") as e:
         phaserl.train(Broken(env), variant="np", steps=1000)
+    assert isinstance(e.value.__cause__, RuntimeError)
+    assert isinstance(e.value, phaserl.TrainingError)
     with pytest.raises(RuntimeError, match="callback says no"):
         phaserl.train(gym.make("CartPole-v1"), variant="np", steps=2000,
                       callback=lambda e: (_ for _ in ()).throw(RuntimeError("callback says no")))
-    with pytest.raises(KeyError, match="no 'phase' key"):
+    # The phase comes with every reset and step, so its failures name the step too, with the
+    # original exception as their cause.
+    with pytest.raises(phaserl.EnvironmentFailure, match="step 0: .*no 'phase' key") as e:
         phaserl.train(gym.make("CartPole-v1"), phase="phase", steps=100)
+    assert isinstance(e.value.__cause__, KeyError)
     with pytest.raises(ValueError, match="reads a phase"):
         phaserl.train(gym.make("CartPole-v1"), variant="phase", steps=100)
-    with pytest.raises(ValueError, match="not a finite number"):
+    with pytest.raises(phaserl.EnvironmentFailure, match="not a finite number"):
         phaserl.train(gym.make("CartPole-v1"), phase=lambda o, i: float("nan"), steps=100)
     with pytest.raises(TypeError, match="Box actions"):
         phaserl.train(gym.make("CartPole-v1"), algo="td3", variant="np", steps=100)
@@ -132,6 +138,102 @@ def test_errors_reach_the_caller():
         phaserl.train(gym.make("CartPole-v1"), variant="nope", steps=100)
     with pytest.raises(ValueError, match="between 4 and 64"):
         phaserl.train(gym.make("CartPole-v1"), phase=lambda o, i: 0.0, k=2, steps=100)
+
+
+KILL_AFTER_CHECKPOINT = """
+import os, signal, sys
+import gymnasium as gym
+import phaserl
+
+out = sys.argv[1]
+
+def die_after_the_first_checkpoint(e):
+    if e["env_step"] >= 800 and os.path.exists(os.path.join(out, "checkpoint.bin")):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+phaserl.train(gym.make("Pendulum-v1"), **{settings}, out=out,
+              callback=die_after_the_first_checkpoint)
+"""
+
+PENDULUM = dict(algo="td3", variant="np", steps=1500, seed=4, hidden=(32, 32),
+                learning_starts=300, checkpoint_every=500)
+
+
+def run_files(folder):
+    return {name: (folder / name).read_bytes() for name in ("policy.phrl", "log.csv", "config.toml")}
+
+
+def test_a_killed_run_resumes_to_the_same_bytes(tmp_path):
+    import subprocess
+    import sys
+
+    whole = tmp_path / "whole"
+    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=whole)
+    cut = tmp_path / "cut"
+    script = KILL_AFTER_CHECKPOINT.replace("{settings}", repr(PENDULUM))
+    r = subprocess.run([sys.executable, "-c", script, str(cut)], capture_output=True)
+    assert r.returncode == -9, r.stderr.decode()
+    assert (cut / "checkpoint.bin").exists() and not (cut / "policy.phrl").exists()
+    seen = []
+    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=cut, resume=True,
+                  callback=lambda e: seen.append(e["env_step"]))
+    # It went on from the checkpoint (at the episode start after step 500, or later), not from
+    # the beginning.
+    assert seen and min(seen) > 600, seen
+    assert run_files(cut) == run_files(whole)
+
+
+class Faulty(gym.Wrapper):
+    """Pendulum that goes wrong at one step: it raises, or gives NaN or the wrong shape."""
+
+    def __init__(self, env, at, how):
+        super().__init__(env)
+        self.at, self.how, self.count = at, how, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.count += 1
+        if self.count == self.at:
+            if self.how == "raise":
+                raise OSError("the sensor is unplugged")
+            obs = np.full(3, np.nan, np.float32) if self.how == "nan" else obs[:2]
+        return obs, reward, terminated, truncated, info
+
+
+@pytest.mark.parametrize("how, words", [
+    ("raise", "OSError: the sensor is unplugged"),
+    ("nan", "observation entry 0 is NaN"),
+    ("shape", "gave 2 observation values"),
+])
+def test_a_faulty_environment_names_the_step_and_keeps_the_checkpoint(tmp_path, how, words):
+    out = tmp_path / how
+    with pytest.raises(phaserl.EnvironmentFailure, match=f"step 700: .*{words}"):
+        phaserl.train(Faulty(gym.make("Pendulum-v1"), 700, how), **PENDULUM, out=out)
+    saved = (out / "checkpoint.bin").read_bytes()
+    # The checkpoint of step 600 is whole: a sound environment resumes from it to the bytes of
+    # a run that never failed.
+    seen = []
+    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=out, resume=True,
+                  callback=lambda e: seen.append(e["env_step"]))
+    assert min(seen) == 800, seen
+    whole = tmp_path / "whole"
+    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=whole)
+    assert run_files(out) == run_files(whole)
+    assert saved
+
+
+def test_resume_refuses_an_environment_that_its_seed_does_not_determine(tmp_path):
+    class Unseeded(gym.Wrapper):
+        def reset(self, seed=None, options=None):
+            return self.env.reset(seed=None, options=options)
+
+    out = tmp_path / "run"
+    cut = dict(PENDULUM, steps=700)
+    phaserl.train(Unseeded(gym.make("Pendulum-v1")), **cut, out=out)
+    assert (out / "checkpoint.bin").exists()
+    with pytest.raises(phaserl.TrainingError, match="cannot resume exactly"):
+        phaserl.train(Unseeded(gym.make("Pendulum-v1")), **dict(PENDULUM, steps=700), out=out,
+                      resume=True, force=True)
 
 
 def test_dqn_learns_cartpole():

@@ -175,6 +175,12 @@ impl ActorCriticTraining {
         self.steps
     }
 
+    /// Whether no step of the episode in progress is taken yet: the environment is as its last
+    /// reset left it (where a run on a caller's environment checkpoints).
+    pub fn at_episode_start(&self) -> bool {
+        self.current.steps == 0
+    }
+
     /// Runs each update's independent passes on `par`'s threads from now on (the same bits at
     /// every count).
     pub fn set_threads(&mut self, par: Par) {

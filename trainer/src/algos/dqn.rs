@@ -315,6 +315,12 @@ impl<A: QAgent> DqnTraining<A> {
         self.step
     }
 
+    /// Whether no step of the episode in progress is taken yet: the environment is as its last
+    /// reset left it (where a run on a caller's environment checkpoints).
+    pub fn at_episode_start(&self) -> bool {
+        self.episode_steps == 0
+    }
+
     /// Whether all `config.steps` steps are done.
     pub fn finished(&self) -> bool {
         self.step >= self.agent.config().steps

@@ -3,22 +3,28 @@
 //! continuous one. The phase is whatever the environment reports.
 //!
 //! The run folder is the same as `phaserl train`'s: `log.csv` grows during training, and
-//! `policy.phrl` is written at the end. There are no checkpoints, because the trainer cannot
-//! save such an environment's state.
+//! `policy.phrl` is written at the end. The trainer cannot save such an environment's state,
+//! so a checkpointed run saves at episode boundaries instead, where the environment is what
+//! its last `reset(seed)` made: the environment records that seed ([`Environment::save_state`])
+//! and resets with it again on resume ([`Environment::load_state`]), and the resumed run checks
+//! that the observation it gets back is bit for bit the saved one.
 
 use std::path::Path;
 
 use phaserl_export::{Head, Provenance, Variant};
 
-use crate::Result;
+use serde::{Deserialize, Serialize};
+
 use crate::algos::EpisodeRecord;
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
 use crate::algos::dqn::{DqnConfig, DqnTraining, QAgent};
 use crate::envs::Environment;
 use crate::experiments::logs::LiveLogs;
+use crate::experiments::run::Checkpointing;
 use crate::experiments::run::{self, RunOutput};
 use crate::files::policy_file::{PolicyMeta, TRAINER_VERSION};
 use crate::nn::par_from_threads;
+use crate::{Error, Result};
 
 /// The learner, with its hyperparameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,17 +53,90 @@ pub struct CustomSpec<'a> {
     pub threads: usize,
 }
 
+/// What a checkpoint of a run on a caller's environment holds, taken at an episode's start.
+#[derive(Serialize, Deserialize)]
+struct Checkpoint<T, V> {
+    training: T,
+    env_state: Vec<u8>,
+    /// The observation the episode starts from, checked again on resume.
+    observation: Vec<f32>,
+    episodes: V,
+}
+
+/// The two learners' loops, as the checkpointed run drives them.
+trait Training: Serialize + serde::de::DeserializeOwned {
+    fn steps_done(&self) -> u64;
+    fn at_episode_start(&self) -> bool;
+    fn run_until<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        until: u64,
+        on_episode: impl FnMut(&EpisodeRecord),
+    ) -> Result<()>;
+}
+
+impl<A: QAgent> Training for DqnTraining<A> {
+    fn steps_done(&self) -> u64 {
+        DqnTraining::steps_done(self)
+    }
+    fn at_episode_start(&self) -> bool {
+        DqnTraining::at_episode_start(self)
+    }
+    fn run_until<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        until: u64,
+        on_episode: impl FnMut(&EpisodeRecord),
+    ) -> Result<()> {
+        self.run(env, until, on_episode)
+    }
+}
+
+impl Training for ActorCriticTraining {
+    fn steps_done(&self) -> u64 {
+        ActorCriticTraining::steps_done(self)
+    }
+    fn at_episode_start(&self) -> bool {
+        ActorCriticTraining::at_episode_start(self)
+    }
+    fn run_until<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        until: u64,
+        on_episode: impl FnMut(&EpisodeRecord),
+    ) -> Result<()> {
+        self.run(env, until, on_episode)
+    }
+}
+
+impl CustomSpec<'_> {
+    /// What a checkpoint of this run is checked against: every setting that changes its
+    /// results.
+    fn identity(&self) -> String {
+        format!(
+            "custom {} variant {} seed {} steps {} {:?}",
+            self.environment,
+            self.variant.name(),
+            self.seed,
+            self.steps,
+            self.learning
+        )
+    }
+}
+
 /// Trains `spec` on `env`, calling `on_episode` after every episode. With `dir`, `log.csv`
 /// grows there during training, and `log.csv` and `policy.phrl` are written at the end, each
-/// atomically. The caller claims the folder first.
+/// atomically. The caller claims the folder first. With `ck` (in `dir`), a checkpoint is
+/// saved at the first episode start after every `ck.every` steps, and a run that `ck.resume`s
+/// continues from the folder's checkpoint: its log and policy are the bytes an uninterrupted
+/// run writes.
 pub fn train<E: Environment + ?Sized>(
     env: &mut E,
     spec: &CustomSpec<'_>,
     dir: Option<&Path>,
-    mut on_episode: impl FnMut(&EpisodeRecord),
+    ck: Option<Checkpointing<'_>>,
+    on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<RunOutput> {
-    let mut logs = dir.map(|d| LiveLogs::start(d, &[], None)).transpose()?;
-    let mut episodes = Vec::new();
     let provenance = |algorithm| Provenance {
         environment: spec.environment,
         algorithm,
@@ -65,46 +144,129 @@ pub fn train<E: Environment + ?Sized>(
         training_steps: spec.steps,
         trainer_version: TRAINER_VERSION,
     };
-    let mut record = |e: &EpisodeRecord| {
-        episodes.push(*e);
-        if let Some(l) = &mut logs {
-            l.episode(e);
-        }
-        on_episode(e);
-    };
-    let policy = match &spec.learning {
+    match &spec.learning {
         Learning::Dqn(config) => {
             let config = DqnConfig {
                 steps: spec.steps,
                 ..config.clone()
             };
-            let mut t = DqnTraining::new(env, spec.variant, config, spec.seed)?;
-            t.run(env, spec.steps, &mut record)?;
             let meta = PolicyMeta {
                 head: Head::QValues,
                 action_bounds: None,
                 estimator: None,
                 provenance: provenance(crate::algos::dqn::Dqn::ALGORITHM),
             };
-            t.agent().policy_bytes(&meta)?
+            drive(
+                env,
+                spec,
+                dir,
+                ck,
+                on_episode,
+                |env| DqnTraining::new(env, spec.variant, config, spec.seed),
+                |t: &DqnTraining<_>| t.agent().policy_bytes(&meta),
+            )
         }
         Learning::ActorCritic(config) => {
             let par = par_from_threads(spec.threads.max(1));
-            let mut t =
-                ActorCriticTraining::new(env, spec.variant, spec.variant, *config, spec.seed, par)?;
-            t.run(env, spec.steps, &mut record)?;
-            t.policy_bytes(provenance(config.learner.name()), None)?
+            drive(
+                env,
+                spec,
+                dir,
+                ck,
+                on_episode,
+                |env| {
+                    ActorCriticTraining::new(
+                        env,
+                        spec.variant,
+                        spec.variant,
+                        *config,
+                        spec.seed,
+                        par,
+                    )
+                },
+                |t: &ActorCriticTraining| t.policy_bytes(provenance(config.learner.name()), None),
+            )
         }
+    }
+}
+
+/// The run's loop over either learner: fresh or resumed, checkpointed at episode starts.
+fn drive<E: Environment + ?Sized, T: Training>(
+    env: &mut E,
+    spec: &CustomSpec<'_>,
+    dir: Option<&Path>,
+    ck: Option<Checkpointing<'_>>,
+    mut on_episode: impl FnMut(&EpisodeRecord),
+    fresh: impl FnOnce(&mut E) -> Result<T>,
+    policy: impl FnOnce(&T) -> Result<Vec<u8>>,
+) -> Result<RunOutput> {
+    let identity = spec.identity();
+    let mut resumed_at = None;
+    let (mut t, mut episodes) = match ck {
+        Some(c) if c.resuming() => {
+            let saved: Checkpoint<T, Vec<EpisodeRecord>> =
+                crate::files::checkpoint::load(c.dir, &identity)?;
+            env.load_state(&saved.env_state)?;
+            let same = env.observation().len() == saved.observation.len()
+                && env
+                    .observation()
+                    .iter()
+                    .zip(&saved.observation)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+            if !same {
+                return Err(Error::Checkpoint(format!(
+                    "{}: the environment's reset(seed) gave another observation than when the                      checkpoint was saved, so the run cannot resume exactly (does reset(seed=...)                      determine the environment's state?)",
+                    crate::files::checkpoint::path(c.dir).display()
+                )));
+            }
+            resumed_at = Some(saved.training.steps_done());
+            (saved.training, saved.episodes)
+        }
+        _ => (fresh(env)?, Vec::new()),
     };
+    let mut logs = dir
+        .map(|d| LiveLogs::start(d, &episodes, None))
+        .transpose()?;
+    let mut record = |episodes: &mut Vec<EpisodeRecord>, e: &EpisodeRecord| {
+        episodes.push(*e);
+        if let Some(l) = &mut logs {
+            l.episode(e);
+        }
+        on_episode(e);
+    };
+    let total = spec.steps;
+    let every = ck.map_or(0, |c| c.every);
+    while t.steps_done() < total {
+        let until = run::next_multiple(t.steps_done(), every).min(total);
+        t.run_until(env, until, |e| record(&mut episodes, e))?;
+        let Some(c) = ck.filter(|c| c.every > 0) else {
+            continue;
+        };
+        // On to the next episode's start, where the environment's state is its seeded reset.
+        while !t.at_episode_start() && t.steps_done() < total {
+            let next = t.steps_done() + 1;
+            t.run_until(env, next, |e| record(&mut episodes, e))?;
+        }
+        if t.at_episode_start() && t.steps_done() < total {
+            let saved = Checkpoint {
+                training: &t,
+                env_state: env.save_state()?,
+                observation: env.observation().to_vec(),
+                episodes: &episodes,
+            };
+            crate::files::checkpoint::save(c.dir, &identity, &saved)?;
+        }
+    }
     if let Some(l) = &mut logs {
         l.check()?;
     }
+    let policy = policy(&t)?;
     if let Some(d) = dir {
         run::write_files(d, &episodes, &policy)?;
     }
     Ok(RunOutput {
         episodes,
         policy,
-        resumed_at: None,
+        resumed_at,
     })
 }
