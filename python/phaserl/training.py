@@ -127,6 +127,25 @@ def _progress_printer(steps: int) -> Callable[[dict], None]:
     return show
 
 
+def _progress_bar(steps: int):
+    """A tqdm bar over the run's environment steps, with the mean return of the last 100
+    episodes beside it. Returns the episode callback and the bar (closed at the run's end)."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError as e:
+        raise ImportError("progress='tqdm' needs tqdm: pip install tqdm") from e
+    bar = tqdm(total=steps, unit="step", dynamic_ncols=True)
+    returns: list[float] = []
+
+    def show(e: dict) -> None:
+        returns.append(e["return"])
+        recent = returns[-100:]
+        bar.update(e["env_step"] - bar.n)
+        bar.set_postfix(episodes=e["episode"] + 1, mean_return=f"{sum(recent) / len(recent):.2f}")
+
+    return show, bar
+
+
 def train(
     env,
     *,
@@ -140,9 +159,12 @@ def train(
     force: bool = False,
     checkpoint_every: int = 0,
     resume: bool = False,
+    eval_every: int = 0,
+    eval_episodes: int = 10,
+    eval_seed: int = 54321,
     threads: int = 1,
     callback: Callable[[dict], Any] | None = None,
-    progress: bool = False,
+    progress: bool | str = False,
     name: str | None = None,
     **hyperparameters: Any,
 ) -> TrainResult:
@@ -163,8 +185,9 @@ def train(
     settings, in the words and form ``phaserl train`` writes them; on one of phaserl's grid
     worlds, the file the CLI writes for the same settings), ``log.csv``, which grows during
     training, and ``policy.phrl``. A folder that already holds a run is refused unless
-    ``force``. ``callback`` sees every finished episode as a dict, and ``progress`` prints a line
-    at every tenth of the run. Everything random in the learner flows from ``seed``. The
+    ``force``. ``callback`` sees every finished episode as a dict; ``progress=True`` prints a line
+    at every tenth of the run, and ``progress="tqdm"`` shows a tqdm bar (tqdm installed
+    separately). Everything random in the learner flows from ``seed``. The
     environment's own randomness is seeded through its first ``reset(seed=...)``, which the
     trainer makes.
 
@@ -179,6 +202,13 @@ def train(
     not is refused on resume). Seeding every reset is the one difference from a run without
     checkpoints, whose resets after the first are unseeded.
 
+    With ``eval_every=N``, the policy so far is evaluated greedily through the runtime (as the
+    firmware would run it) for ``eval_episodes`` episodes, the first reset seeded with
+    ``eval_seed``, at the first episode start after every ``N`` steps and at the end; the
+    evaluations run on ``env`` itself, which is then reset with its episode's seed back to
+    where training left it, and ``eval.csv`` (``env_step,mean_return,mean_steps``, as
+    ``phaserl train`` writes it) grows in ``out``.
+
     An environment that raises, or gives a NaN or wrongly shaped observation, stops the run
     with ``phaserl.EnvironmentFailure`` (a ``TrainingError``) naming the step, with the
     original exception as its ``__cause__``; the last checkpoint stays as it was.
@@ -192,7 +222,14 @@ def train(
         raise TypeError("DQN needs Discrete actions; use algo='ddpg' or 'td3' for Box actions")
     if algo != "dqn" and adapter.actions is not None:
         raise TypeError(f"{algo} needs Box actions; use algo='dqn' for Discrete actions")
-    callbacks = [c for c in (callback, _progress_printer(steps) if progress else None) if c]
+    bar = None
+    if progress == "tqdm":
+        show, bar = _progress_bar(steps)
+    elif progress is True or progress is False:
+        show = _progress_printer(steps) if progress else None
+    else:
+        raise ValueError(f"progress must be True, False or 'tqdm', not {progress!r}")
+    callbacks = [c for c in (callback, show) if c]
 
     def on_episode(e: dict) -> None:
         for c in callbacks:
@@ -215,13 +252,22 @@ def train(
         "force": bool(force),
         "checkpoint_every": int(checkpoint_every),
         "resume": bool(resume),
+        "eval_every": int(eval_every),
+        "eval_episodes": int(eval_episodes),
+        "eval_seed": int(eval_seed),
         "threads": int(threads),
         "task": task,
         "frames": int(getattr(world, "frames", 1)) if task is not None else 1,
     }
-    policy_bytes, episodes = _phaserl.train(
-        adapter, run, hyperparameters, on_episode if callbacks else None
-    )
+    try:
+        policy_bytes, episodes = _phaserl.train(
+            adapter, run, hyperparameters, on_episode if callbacks else None
+        )
+        if bar is not None:
+            bar.update(bar.total - bar.n)  # the steps of the episode the run ended in
+    finally:
+        if bar is not None:
+            bar.close()
     seconds = time.perf_counter() - start
     return TrainResult(
         policy=Policy.load(policy_bytes),

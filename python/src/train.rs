@@ -383,6 +383,12 @@ pub struct Run {
     checkpoint_every: u64,
     /// Continue from the run folder's checkpoint.
     resume: bool,
+    /// Steps between greedy evaluations into `eval.csv` (at the next episode start); 0: none.
+    eval_every: u64,
+    /// Episodes per evaluation.
+    eval_episodes: usize,
+    /// Seed of each evaluation's first reset.
+    eval_seed: u64,
     /// The CLI's words for the task, when it is one of phaserl's grid worlds (`env`, and
     /// `setting` or `p_wind` and `directions`); `None` for any other environment.
     task: Option<Task>,
@@ -424,9 +430,15 @@ pub fn train<'py>(
         threads,
         checkpoint_every,
         resume,
+        eval_every,
+        eval_episodes,
+        eval_seed,
         task,
         frames,
     } = run;
+    if eval_every > 0 && eval_episodes == 0 {
+        return Err(PyValueError::new_err("eval_episodes must be at least 1"));
+    }
     if (checkpoint_every > 0 || resume) && out.is_none() {
         return Err(PyValueError::new_err(
             "checkpoint_every and resume need out=, the run folder the checkpoint lives in",
@@ -454,6 +466,9 @@ pub fn train<'py>(
             let s = RunSpec {
                 steps: Some(steps),
                 threads: Some(threads),
+                eval_every: Some(eval_every),
+                eval_episodes: Some(eval_episodes),
+                eval_seed: Some(eval_seed),
                 ..s
             };
             let note = actor_critic_note(&c);
@@ -503,7 +518,8 @@ pub fn train<'py>(
     }
     let failure: Failure = Rc::default();
     // Checkpointed runs seed every reset from the run's own stream (see `GymEnv`).
-    let stream = (checkpoint_every > 0 || resume).then(|| seed_of(seed, u64::MAX));
+    let stream =
+        (checkpoint_every > 0 || resume || eval_every > 0).then(|| seed_of(seed, u64::MAX));
     let mut env = GymEnv::new(adapter, failure.clone(), stream)?;
     let ck = out.as_deref().map(|dir| Checkpointing {
         dir,
@@ -511,7 +527,12 @@ pub fn train<'py>(
         resume,
     });
     let mut episodes = Vec::new();
-    let result = custom::train(&mut env, &spec, out.as_deref(), ck, |e| {
+    let eval = (eval_every > 0).then_some(custom::Evaluation {
+        every: eval_every,
+        episodes: eval_episodes,
+        seed: eval_seed,
+    });
+    let result = custom::train(&mut env, &spec, out.as_deref(), ck, eval, |e| {
         let d = match episode_dict(py, e) {
             Ok(d) => d,
             Err(err) => return env_fail(&failure, err),

@@ -156,11 +156,28 @@ phaserl.train(gym.make("Pendulum-v1"), **{settings}, out=out,
 """
 
 PENDULUM = dict(algo="td3", variant="np", steps=1500, seed=4, hidden=(32, 32),
-                learning_starts=300, checkpoint_every=500)
+                learning_starts=300, checkpoint_every=500, eval_every=500, eval_episodes=2)
 
 
 def run_files(folder):
-    return {name: (folder / name).read_bytes() for name in ("policy.phrl", "log.csv", "config.toml")}
+    names = ("policy.phrl", "log.csv", "eval.csv", "config.toml")
+    return {name: (folder / name).read_bytes() for name in names}
+
+
+def test_evaluations_during_training_leave_training_as_it_was(tmp_path):
+    with_evals = tmp_path / "evals"
+    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=with_evals)
+    lines = (with_evals / "eval.csv").read_text().splitlines()
+    assert lines[0] == "env_step,mean_return,mean_steps"
+    # At the first episode start at or after every 500 steps (Pendulum's episodes are 200),
+    # and at the end; two 200-step episodes each.
+    assert [int(l.split(",")[0]) for l in lines[1:]] == [600, 1000, 1500]
+    assert all(float(l.split(",")[2]) == 200.0 for l in lines[1:])
+    without = tmp_path / "none"
+    phaserl.train(gym.make("Pendulum-v1"), **dict(PENDULUM, eval_every=0), out=without)
+    assert not (without / "eval.csv").exists()
+    for name in ("policy.phrl", "log.csv"):
+        assert (with_evals / name).read_bytes() == (without / name).read_bytes(), name
 
 
 def test_a_killed_run_resumes_to_the_same_bytes(tmp_path):
@@ -206,19 +223,22 @@ class Faulty(gym.Wrapper):
     ("shape", "gave 2 observation values"),
 ])
 def test_a_faulty_environment_names_the_step_and_keeps_the_checkpoint(tmp_path, how, words):
+    # Without evaluations, whose episodes would count among the wrapper's steps.
+    settings = dict(PENDULUM, eval_every=0)
     out = tmp_path / how
     with pytest.raises(phaserl.EnvironmentFailure, match=f"step 700: .*{words}"):
-        phaserl.train(Faulty(gym.make("Pendulum-v1"), 700, how), **PENDULUM, out=out)
+        phaserl.train(Faulty(gym.make("Pendulum-v1"), 700, how), **settings, out=out)
     saved = (out / "checkpoint.bin").read_bytes()
     # The checkpoint of step 600 is whole: a sound environment resumes from it to the bytes of
     # a run that never failed.
     seen = []
-    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=out, resume=True,
+    phaserl.train(gym.make("Pendulum-v1"), **settings, out=out, resume=True,
                   callback=lambda e: seen.append(e["env_step"]))
     assert min(seen) == 800, seen
     whole = tmp_path / "whole"
-    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=whole)
-    assert run_files(out) == run_files(whole)
+    phaserl.train(gym.make("Pendulum-v1"), **settings, out=whole)
+    names = ("policy.phrl", "log.csv", "config.toml")
+    assert {n: (out / n).read_bytes() for n in names} == {n: (whole / n).read_bytes() for n in names}
     assert saved
 
 
@@ -227,13 +247,24 @@ def test_resume_refuses_an_environment_that_its_seed_does_not_determine(tmp_path
         def reset(self, seed=None, options=None):
             return self.env.reset(seed=None, options=options)
 
+    # Evaluating during training puts the environment back with its seed: refused at once.
+    with pytest.raises(phaserl.TrainingError, match="evaluation during training"):
+        phaserl.train(Unseeded(gym.make("Pendulum-v1")), **PENDULUM, out=tmp_path / "eval")
     out = tmp_path / "run"
-    cut = dict(PENDULUM, steps=700)
+    cut = dict(PENDULUM, steps=700, eval_every=0)
     phaserl.train(Unseeded(gym.make("Pendulum-v1")), **cut, out=out)
     assert (out / "checkpoint.bin").exists()
     with pytest.raises(phaserl.TrainingError, match="cannot resume exactly"):
-        phaserl.train(Unseeded(gym.make("Pendulum-v1")), **dict(PENDULUM, steps=700), out=out,
-                      resume=True, force=True)
+        phaserl.train(Unseeded(gym.make("Pendulum-v1")), **cut, out=out, resume=True)
+
+
+def test_progress_as_a_tqdm_bar(capsys):
+    pytest.importorskip("tqdm")  # .ci/run installs it; a bare checkout may not have it
+    phaserl.train(gym.make("CartPole-v1"), variant="np", steps=300, progress="tqdm")
+    err = capsys.readouterr().err
+    assert "300/300" in err and "mean_return" in err, err
+    with pytest.raises(ValueError, match="'tqdm'"):
+        phaserl.train(gym.make("CartPole-v1"), variant="np", steps=10, progress="bar")
 
 
 def test_dqn_learns_cartpole():

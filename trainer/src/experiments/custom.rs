@@ -19,7 +19,7 @@ use crate::algos::EpisodeRecord;
 use crate::algos::actor_critic::{ActorCriticConfig, ActorCriticTraining};
 use crate::algos::dqn::{DqnConfig, DqnTraining, QAgent};
 use crate::envs::Environment;
-use crate::experiments::logs::LiveLogs;
+use crate::experiments::logs::{EvalPoint, LiveLogs};
 use crate::experiments::run::Checkpointing;
 use crate::experiments::run::{self, RunOutput};
 use crate::files::policy_file::{PolicyMeta, TRAINER_VERSION};
@@ -53,14 +53,26 @@ pub struct CustomSpec<'a> {
     pub threads: usize,
 }
 
+/// Greedy evaluations through the runtime during a run on a caller's environment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Evaluation {
+    /// At the first episode start after every `every` steps, and at the end (0: never).
+    pub every: u64,
+    /// Episodes per evaluation.
+    pub episodes: usize,
+    /// Seed of each evaluation's first reset (the rest follow from the environment).
+    pub seed: u64,
+}
+
 /// What a checkpoint of a run on a caller's environment holds, taken at an episode's start.
 #[derive(Serialize, Deserialize)]
-struct Checkpoint<T, V> {
+struct Checkpoint<T, V, P> {
     training: T,
     env_state: Vec<u8>,
     /// The observation the episode starts from, checked again on resume.
     observation: Vec<f32>,
     episodes: V,
+    evals: P,
 }
 
 /// The two learners' loops, as the checkpointed run drives them.
@@ -129,12 +141,15 @@ impl CustomSpec<'_> {
 /// atomically. The caller claims the folder first. With `ck` (in `dir`), a checkpoint is
 /// saved at the first episode start after every `ck.every` steps, and a run that `ck.resume`s
 /// continues from the folder's checkpoint: its log and policy are the bytes an uninterrupted
-/// run writes.
+/// run writes. With `eval`, the policy so far is evaluated greedily through the runtime on
+/// `env` itself at episode starts (then `env` is put back to the episode start with
+/// [`Environment::load_state`], checked bit for bit), and `eval.csv` grows beside the log.
 pub fn train<E: Environment + ?Sized>(
     env: &mut E,
     spec: &CustomSpec<'_>,
     dir: Option<&Path>,
     ck: Option<Checkpointing<'_>>,
+    eval: Option<Evaluation>,
     on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<RunOutput> {
     let provenance = |algorithm| Provenance {
@@ -159,8 +174,7 @@ pub fn train<E: Environment + ?Sized>(
             drive(
                 env,
                 spec,
-                dir,
-                ck,
+                (dir, ck, eval),
                 on_episode,
                 |env| DqnTraining::new(env, spec.variant, config, spec.seed),
                 |t: &DqnTraining<_>| t.agent().policy_bytes(&meta),
@@ -171,8 +185,7 @@ pub fn train<E: Environment + ?Sized>(
             drive(
                 env,
                 spec,
-                dir,
-                ck,
+                (dir, ck, eval),
                 on_episode,
                 |env| {
                     ActorCriticTraining::new(
@@ -190,71 +203,146 @@ pub fn train<E: Environment + ?Sized>(
     }
 }
 
-/// The run's loop over either learner: fresh or resumed, checkpointed at episode starts.
+/// Where a run's outputs go: its folder, its checkpoints and its evaluations.
+type Outputs<'a> = (
+    Option<&'a Path>,
+    Option<Checkpointing<'a>>,
+    Option<Evaluation>,
+);
+
+/// Whether `env`'s observation is bit for bit `saved`.
+fn same_observation<E: Environment + ?Sized>(env: &E, saved: &[f32]) -> bool {
+    let now = env.observation();
+    now.len() == saved.len()
+        && now
+            .iter()
+            .zip(saved)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+}
+
+/// The error for an environment whose `reset(seed)` did not give the saved start back.
+fn not_determined(what: &str) -> Error {
+    Error::Checkpoint(format!(
+        "{what}: the environment's reset(seed) gave another observation than the saved one, so \
+         the run cannot resume exactly (does reset(seed=...) determine the environment's state?)"
+    ))
+}
+
+/// The greedy evaluation of `policy` on `env` at `step`. With `restore`, `env` is at an
+/// episode start, to which it is put back (and checked) afterwards; the run's last
+/// evaluation leaves it as it is.
+fn evaluate<E: Environment + ?Sized>(
+    env: &mut E,
+    policy: &[u8],
+    e: Evaluation,
+    step: u64,
+    restore: bool,
+) -> Result<EvalPoint> {
+    let p = phaserl_runtime::Policy::from_bytes(policy)?;
+    let start = if restore {
+        Some((env.save_state()?, env.observation().to_vec()))
+    } else {
+        None
+    };
+    let stats = crate::experiments::eval::evaluate(env, Some(&p), e.episodes, e.seed)?;
+    if let Some((state, observation)) = start {
+        env.load_state(&state)?;
+        if !same_observation(env, &observation) {
+            return Err(not_determined("evaluation during training"));
+        }
+    }
+    Ok(EvalPoint {
+        env_step: step,
+        mean_return: stats.ret.mean,
+        mean_steps: stats.steps.mean,
+    })
+}
+
+/// The run's loop over either learner: fresh or resumed, checkpointed and evaluated at
+/// episode starts.
 fn drive<E: Environment + ?Sized, T: Training>(
     env: &mut E,
     spec: &CustomSpec<'_>,
-    dir: Option<&Path>,
-    ck: Option<Checkpointing<'_>>,
+    (dir, ck, eval): Outputs<'_>,
     mut on_episode: impl FnMut(&EpisodeRecord),
     fresh: impl FnOnce(&mut E) -> Result<T>,
-    policy: impl FnOnce(&T) -> Result<Vec<u8>>,
+    policy: impl Fn(&T) -> Result<Vec<u8>>,
 ) -> Result<RunOutput> {
     let identity = spec.identity();
     let mut resumed_at = None;
-    let (mut t, mut episodes) = match ck {
+    let (mut t, mut episodes, mut evals) = match ck {
         Some(c) if c.resuming() => {
-            let saved: Checkpoint<T, Vec<EpisodeRecord>> =
+            let saved: Checkpoint<T, Vec<EpisodeRecord>, Vec<EvalPoint>> =
                 crate::files::checkpoint::load(c.dir, &identity)?;
             env.load_state(&saved.env_state)?;
-            let same = env.observation().len() == saved.observation.len()
-                && env
-                    .observation()
-                    .iter()
-                    .zip(&saved.observation)
-                    .all(|(a, b)| a.to_bits() == b.to_bits());
-            if !same {
-                return Err(Error::Checkpoint(format!(
-                    "{}: the environment's reset(seed) gave another observation than when the                      checkpoint was saved, so the run cannot resume exactly (does reset(seed=...)                      determine the environment's state?)",
-                    crate::files::checkpoint::path(c.dir).display()
-                )));
+            if !same_observation(env, &saved.observation) {
+                let file = crate::files::checkpoint::path(c.dir);
+                return Err(not_determined(&file.display().to_string()));
             }
             resumed_at = Some(saved.training.steps_done());
-            (saved.training, saved.episodes)
+            (saved.training, saved.episodes, saved.evals)
         }
-        _ => (fresh(env)?, Vec::new()),
+        _ => (fresh(env)?, Vec::new(), Vec::new()),
     };
     let mut logs = dir
-        .map(|d| LiveLogs::start(d, &episodes, None))
+        .map(|d| LiveLogs::start(d, &episodes, eval.map(|_| evals.as_slice())))
         .transpose()?;
-    let mut record = |episodes: &mut Vec<EpisodeRecord>, e: &EpisodeRecord| {
-        episodes.push(*e);
-        if let Some(l) = &mut logs {
-            l.episode(e);
-        }
-        on_episode(e);
-    };
-    let total = spec.steps;
-    let every = ck.map_or(0, |c| c.every);
-    while t.steps_done() < total {
-        let until = run::next_multiple(t.steps_done(), every).min(total);
-        t.run_until(env, until, |e| record(&mut episodes, e))?;
-        let Some(c) = ck.filter(|c| c.every > 0) else {
-            continue;
+    let mut record =
+        |episodes: &mut Vec<EpisodeRecord>, logs: &mut Option<LiveLogs>, e: &EpisodeRecord| {
+            episodes.push(*e);
+            if let Some(l) = logs {
+                l.episode(e);
+            }
+            on_episode(e);
         };
+    let total = spec.steps;
+    let ck_every = ck.map_or(0, |c| c.every);
+    let eval_every = eval.map_or(0, |e| e.every);
+    let mut last_checkpoint = resumed_at.unwrap_or(0);
+    while t.steps_done() < total {
+        let step = t.steps_done();
+        let until = run::next_multiple(step, ck_every)
+            .min(run::next_multiple(step, eval_every))
+            .min(total);
+        t.run_until(env, until, |e| record(&mut episodes, &mut logs, e))?;
+        if ck_every == 0 && eval_every == 0 {
+            continue;
+        }
         // On to the next episode's start, where the environment's state is its seeded reset.
         while !t.at_episode_start() && t.steps_done() < total {
             let next = t.steps_done() + 1;
-            t.run_until(env, next, |e| record(&mut episodes, e))?;
+            t.run_until(env, next, |e| record(&mut episodes, &mut logs, e))?;
         }
-        if t.at_episode_start() && t.steps_done() < total {
+        let step = t.steps_done();
+        if step >= total {
+            break;
+        }
+        let last_eval = evals.last().map_or(0, |p| p.env_step);
+        if let Some(e) = eval.filter(|e| e.every > 0 && step / e.every > last_eval / e.every) {
+            let point = evaluate(env, &policy(&t)?, e, step, true)?;
+            evals.push(point);
+            if let Some(l) = &mut logs {
+                l.evaluated(&point);
+            }
+        }
+        if let Some(c) = ck.filter(|c| c.every > 0 && step / c.every > last_checkpoint / c.every) {
             let saved = Checkpoint {
                 training: &t,
                 env_state: env.save_state()?,
                 observation: env.observation().to_vec(),
                 episodes: &episodes,
+                evals: &evals,
             };
             crate::files::checkpoint::save(c.dir, &identity, &saved)?;
+            last_checkpoint = step;
+        }
+    }
+    let evaluating = eval.filter(|e| e.every > 0);
+    if let Some(e) = evaluating.filter(|_| evals.last().map(|p| p.env_step) != Some(total)) {
+        let point = evaluate(env, &policy(&t)?, e, total, false)?;
+        evals.push(point);
+        if let Some(l) = &mut logs {
+            l.evaluated(&point);
         }
     }
     if let Some(l) = &mut logs {
@@ -263,6 +351,12 @@ fn drive<E: Environment + ?Sized, T: Training>(
     let policy = policy(&t)?;
     if let Some(d) = dir {
         run::write_files(d, &episodes, &policy)?;
+        if evaluating.is_some() {
+            crate::files::policy_file::write_atomic(
+                &d.join("eval.csv"),
+                crate::experiments::logs::evals_csv(&evals).as_bytes(),
+            )?;
+        }
     }
     Ok(RunOutput {
         episodes,

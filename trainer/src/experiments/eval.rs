@@ -66,7 +66,7 @@ pub struct EvalStats {
 /// uniformly at random (seeded by `seed`) without one. A policy that carries a phase estimator
 /// computes its own phase from each observation, as a device does (reset at every episode's
 /// start); any other reads the environment's.
-pub fn evaluate<E: Environment>(
+pub fn evaluate<E: Environment + ?Sized>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
     episodes: usize,
@@ -76,7 +76,7 @@ pub fn evaluate<E: Environment>(
 }
 
 /// [`evaluate`], recording every step of the policy into `log` when one is given.
-pub fn evaluate_recorded<E: Environment>(
+pub fn evaluate_recorded<E: Environment + ?Sized>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
     episodes: usize,
@@ -88,7 +88,7 @@ pub fn evaluate_recorded<E: Environment>(
 
 /// [`evaluate_recorded`], showing `probe` every layer's input at every step
 /// ([`Policy::decide_probed`]): what an integer export calibrates its activation ranges from.
-pub fn evaluate_probed<E: Environment>(
+pub fn evaluate_probed<E: Environment + ?Sized>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
     episodes: usize,
