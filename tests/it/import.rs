@@ -215,3 +215,45 @@ fn unsupported_models_are_refused_in_one_line_that_names_what() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// Random single-byte changes of real model files are imported or refused; nothing panics,
+/// and whatever imports encodes (or is refused by the encoder) without panicking either.
+#[test]
+fn corrupted_models_never_panic() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(11);
+    let dir = std::env::temp_dir().join(format!("phaserl-import-fuzz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for model in [
+        "q_helper.onnx",
+        "actor_torch.onnx",
+        "sb3_td3_pendulum.safetensors",
+        "sb3_td3_pendulum_vecnormalize.pkl",
+    ] {
+        let bytes = std::fs::read(data(model)).unwrap();
+        let p = dir.join(model);
+        for _ in 0..300 {
+            let mut b = bytes.clone();
+            for _ in 0..rng.random_range(1..4) {
+                let at = rng.random_range(0..b.len());
+                b[at] = rng.random();
+            }
+            std::fs::write(&p, &b).unwrap();
+            let imported = if model.ends_with(".onnx") {
+                from_onnx(&p, None, &[], &[])
+            } else if model.ends_with(".pkl") {
+                let o = Sb3Options {
+                    vecnormalize: Some(p.clone()),
+                    ..Sb3Options::default()
+                };
+                from_sb3(&data("sb3_td3_pendulum.zip"), &o)
+            } else {
+                from_sb3(&p, &Sb3Options::default())
+            };
+            if let Ok(m) = imported {
+                let _ = m.encode();
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

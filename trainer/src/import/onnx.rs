@@ -483,7 +483,15 @@ fn tensor(t: &proto::Tensor, label: &str) -> std::result::Result<Constant, Strin
         .iter()
         .map(|&d| usize::try_from(d).map_err(|_| format!("{label}: dimension {d}")))
         .collect::<std::result::Result<Vec<_>, _>>()?;
-    let len: usize = dims.iter().product();
+    let len = dims
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or_else(|| {
+            format!(
+                "{label}: tensor '{}' of shape {dims:?} is too large",
+                t.name
+            )
+        })?;
     let values: Vec<f32> = if !t.raw_data.is_empty() {
         t.raw_data
             .chunks_exact(4)

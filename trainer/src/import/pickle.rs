@@ -8,6 +8,7 @@
 //! NumPy array, a dict of attributes). Protocols 2 to 5 are read, except out-of-band buffers.
 
 use std::collections::HashMap;
+use std::rc::Rc;
 
 /// A decoded value. Containers and call results live in the [`Pickle`]'s heap, so that a
 /// memoized reference and later `SETITEMS`, `APPENDS` or `BUILD` see the same object.
@@ -26,10 +27,11 @@ pub enum Value {
     Float(f64),
     /// A `str`.
     Str(String),
-    /// `bytes` or `bytearray`.
-    Bytes(Vec<u8>),
-    /// A tuple (immutable, so held by value).
-    Tuple(Vec<Value>),
+    /// `bytes` or `bytearray`, shared (a memoized value is fetched again without a copy).
+    Bytes(Rc<[u8]>),
+    /// A tuple (immutable, so shared by the memo rather than copied: a pickle that refers to
+    /// one tuple many times cannot blow up into copies of it).
+    Tuple(Rc<[Value]>),
     /// A global named by module and qualified name, never imported.
     Global(String, String),
     /// A persistent id (PyTorch's reference to a tensor storage).
@@ -184,7 +186,7 @@ impl Machine {
 
     fn call(&mut self, callable: Value, args: Value) -> Result<Value, String> {
         let args = match args {
-            Value::Tuple(a) => a,
+            Value::Tuple(a) => a.to_vec(),
             _ => return Err("pickle: a call whose arguments are not a tuple".into()),
         };
         Ok(self.alloc(Object {
@@ -280,12 +282,12 @@ impl Machine {
                     };
                     let n = r.len(width)?;
                     let b = r.take(n)?.to_vec();
-                    self.stack.push(Value::Bytes(b));
+                    self.stack.push(Value::Bytes(b.into()));
                 }
-                b')' => self.stack.push(Value::Tuple(Vec::new())),
+                b')' => self.stack.push(Value::Tuple(Rc::new([]))),
                 b't' => {
                     let items = self.pop_mark()?;
-                    self.stack.push(Value::Tuple(items));
+                    self.stack.push(Value::Tuple(items.into()));
                 }
                 0x85..=0x87 => {
                     let n = usize::from(op - 0x84);
@@ -293,7 +295,7 @@ impl Machine {
                         return Err("pickle stack underflow".into());
                     }
                     let items = self.stack.split_off(self.stack.len() - n);
-                    self.stack.push(Value::Tuple(items));
+                    self.stack.push(Value::Tuple(items.into()));
                 }
                 b']' | b'}' | 0x8f => {
                     let o = self.alloc(Object::default());
@@ -425,12 +427,26 @@ mod tests {
         );
         assert_eq!(
             p.field(&p.root, "b"),
-            Some(&Value::Tuple(vec![
-                Value::Str("x".into()),
-                Value::None,
-                Value::Bool(true)
-            ]))
+            Some(&Value::Tuple(
+                vec![Value::Str("x".into()), Value::None, Value::Bool(true)].into()
+            ))
         );
+    }
+
+    /// Random bytes and random single-byte changes of a real pickle decode or are refused;
+    /// nothing panics.
+    #[test]
+    fn random_input_never_panics() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(27);
+        for _ in 0..20_000 {
+            let mut bytes = DICT_P2.to_vec();
+            let at = rng.random_range(0..bytes.len());
+            bytes[at] = rng.random();
+            let _ = Pickle::decode(&bytes);
+            let noise: Vec<u8> = (0..rng.random_range(0..64)).map(|_| rng.random()).collect();
+            let _ = Pickle::decode(&noise);
+        }
     }
 
     #[test]

@@ -220,7 +220,7 @@ fn sequential(
     let mut layers = Vec::new();
     for (n, &i) in indices.iter().enumerate() {
         if let Some(&next) = indices.get(n + 1)
-            && next != i + 2
+            && next != i.saturating_add(2)
         {
             return Err(format!(
                 "'{prefix}{next}.weight': layers {i} and {next} of the network are not one \
@@ -367,18 +367,22 @@ fn torch_tensor<R: Read + std::io::Seek>(
         .collect::<std::result::Result<Vec<_>, _>>()?;
     if let Some(Value::Tuple(stride)) = args.get(3) {
         let mut expect = 1i64;
-        for (d, s) in shape.iter().zip(stride).rev() {
+        for (d, s) in shape.iter().zip(stride.iter()).rev() {
             if *d > 1 && *s != Value::Int(expect) {
                 return Err("a tensor that is not contiguous".into());
             }
-            expect *= *d as i64;
+            expect = expect.saturating_mul(i64::try_from(*d).unwrap_or(i64::MAX));
         }
     }
     let raw = entry(zip, &format!("{archive}data/{key}"))?;
-    let len: usize = shape.iter().product();
+    let len = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or("a tensor too large")?;
     let start = usize::try_from(*offset).map_err(|_| "a negative offset".to_string())?;
-    let bytes = raw
-        .get(start * 4..(start + len) * 4)
+    let end = start.checked_add(len).and_then(|e| e.checked_mul(4));
+    let bytes = end
+        .and_then(|end| raw.get(start.checked_mul(4)?..end))
         .ok_or("the storage is shorter than the tensor")?;
     Ok(Tensor {
         shape,
@@ -521,6 +525,7 @@ fn ndarray(p: &Pickle, v: &Value) -> std::result::Result<Vec<f64>, String> {
     let Value::Bytes(raw) = raw else {
         return Err("an array whose data is not bytes".into());
     };
+    let raw: &[u8] = raw;
     let descr = match p.object(dtype).and_then(|d| d.args.first()) {
         Some(Value::Str(s)) => s.as_str(),
         _ => return Err("an array dtype of an unknown form".into()),
