@@ -88,8 +88,9 @@ class _Adapter:
 @dataclass(repr=False)
 class TrainResult:
     """A finished run: the policy (loaded in the runtime), its bytes, every training episode
-    (``episode``, ``env_step``, ``start_phase``, ``steps``, ``return``), the run folder if
-    one was written, and the wall time in seconds. Its repr names the folder, the policy's
+    (``episode``, ``env_step``, ``start_phase``, ``steps``, ``return``), the evaluations during
+    training (``env_step``, ``mean_return``, ``mean_steps``; empty without ``eval_every``), the
+    run folder if one was written, and the wall time in seconds. Its repr names the folder, the policy's
     shape, the episodes and the time, never the bytes (megabytes for an actor)."""
 
     policy: Policy
@@ -97,6 +98,7 @@ class TrainResult:
     episodes: list[dict] = field(repr=False)
     out: Path | None
     seconds: float
+    evaluations: list[dict] = field(default_factory=list, repr=False)
 
     def __repr__(self) -> str:
         out = "no folder" if self.out is None else f"out={os.fspath(self.out)!r}"
@@ -207,7 +209,7 @@ def train(
     ``eval_seed``, at the first episode start after every ``N`` steps and at the end; the
     evaluations run on ``env`` itself, which is then reset with its episode's seed back to
     where training left it, and ``eval.csv`` (``env_step,mean_return,mean_steps``, as
-    ``phaserl train`` writes it) grows in ``out``.
+    ``phaserl train`` writes it) grows in ``out``; the result's ``evaluations`` hold them too.
 
     An environment that raises, or gives a NaN or wrongly shaped observation, stops the run
     with ``phaserl.EnvironmentFailure`` (a ``TrainingError``) naming the step, with the
@@ -260,7 +262,7 @@ def train(
         "frames": int(getattr(world, "frames", 1)) if task is not None else 1,
     }
     try:
-        policy_bytes, episodes = _phaserl.train(
+        policy_bytes, episodes, evaluations = _phaserl.train(
             adapter, run, hyperparameters, on_episode if callbacks else None
         )
         if bar is not None:
@@ -275,4 +277,5 @@ def train(
         episodes=episodes,
         out=None if out is None else Path(out),
         seconds=seconds,
+        evaluations=evaluations,
     )

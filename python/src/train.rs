@@ -406,7 +406,14 @@ pub struct Task {
     directions: Option<u32>,
 }
 
-/// Trains on the adapter's environment; returns `(policy bytes, episodes)`. `run.out`, when
+/// What `train` returns to Python: the policy's bytes, the episodes and the evaluations.
+type TrainOutput<'py> = (
+    Bound<'py, PyBytes>,
+    Vec<Bound<'py, PyDict>>,
+    Vec<Bound<'py, PyDict>>,
+);
+
+/// Trains on the adapter's environment; returns `(policy bytes, episodes, evaluations)`. `run.out`, when
 /// given, is claimed first (refused if it holds a run, unless `run.force`) and gets `log.csv` as
 /// it grows and `policy.phrl` at the end.
 #[pyfunction]
@@ -417,7 +424,7 @@ pub fn train<'py>(
     run: Run,
     hyper: Bound<'py, PyDict>,
     callback: Option<Bound<'py, PyAny>>,
-) -> PyResult<(Bound<'py, PyBytes>, Vec<Bound<'py, PyDict>>)> {
+) -> PyResult<TrainOutput<'py>> {
     let Run {
         name,
         algo,
@@ -548,7 +555,22 @@ pub fn train<'py>(
         return Err(e);
     }
     let finished = result.map_err(errors::trainer)?;
-    Ok((PyBytes::new(py, &finished.policy), episodes))
+    let evaluations = finished
+        .evals
+        .iter()
+        .map(|p| {
+            let d = PyDict::new(py);
+            d.set_item("env_step", p.env_step)?;
+            d.set_item("mean_return", p.mean_return)?;
+            d.set_item("mean_steps", p.mean_steps)?;
+            Ok(d)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok((
+        PyBytes::new(py, &finished.run.policy),
+        episodes,
+        evaluations,
+    ))
 }
 
 fn env_fail(failure: &Failure, e: PyErr) {

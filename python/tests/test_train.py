@@ -166,8 +166,9 @@ def run_files(folder):
 
 def test_evaluations_during_training_leave_training_as_it_was(tmp_path):
     with_evals = tmp_path / "evals"
-    phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=with_evals)
+    r = phaserl.train(gym.make("Pendulum-v1"), **PENDULUM, out=with_evals)
     lines = (with_evals / "eval.csv").read_text().splitlines()
+    assert [e["env_step"] for e in r.evaluations] == [600, 1000, 1500]
     assert lines[0] == "env_step,mean_return,mean_steps"
     # At the first episode start at or after every 500 steps (Pendulum's episodes are 200),
     # and at the end; two 200-step episodes each.

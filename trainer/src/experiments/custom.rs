@@ -53,6 +53,15 @@ pub struct CustomSpec<'a> {
     pub threads: usize,
 }
 
+/// A finished run on a caller's environment: what any run gives, and its evaluations.
+#[derive(Debug, Clone)]
+pub struct CustomOutput {
+    /// The log, the policy and the step it resumed from.
+    pub run: RunOutput,
+    /// The evaluations during training, in order (empty without [`Evaluation`]).
+    pub evals: Vec<EvalPoint>,
+}
+
 /// Greedy evaluations through the runtime during a run on a caller's environment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Evaluation {
@@ -151,7 +160,7 @@ pub fn train<E: Environment + ?Sized>(
     ck: Option<Checkpointing<'_>>,
     eval: Option<Evaluation>,
     on_episode: impl FnMut(&EpisodeRecord),
-) -> Result<RunOutput> {
+) -> Result<CustomOutput> {
     let provenance = |algorithm| Provenance {
         environment: spec.environment,
         algorithm,
@@ -267,7 +276,7 @@ fn drive<E: Environment + ?Sized, T: Training>(
     mut on_episode: impl FnMut(&EpisodeRecord),
     fresh: impl FnOnce(&mut E) -> Result<T>,
     policy: impl Fn(&T) -> Result<Vec<u8>>,
-) -> Result<RunOutput> {
+) -> Result<CustomOutput> {
     let identity = spec.identity();
     let mut resumed_at = None;
     let (mut t, mut episodes, mut evals) = match ck {
@@ -358,9 +367,12 @@ fn drive<E: Environment + ?Sized, T: Training>(
             )?;
         }
     }
-    Ok(RunOutput {
-        episodes,
-        policy,
-        resumed_at,
+    Ok(CustomOutput {
+        run: RunOutput {
+            episodes,
+            policy,
+            resumed_at,
+        },
+        evals,
     })
 }
