@@ -201,6 +201,29 @@ def test_a_killed_run_resumes_to_the_same_bytes(tmp_path):
     assert run_files(cut) == run_files(whole)
 
 
+def test_dqn_stopped_by_its_callback_resumes_to_the_same_bytes(tmp_path):
+    """The DQN loop's checkpoints: a run stopped by its own callback (after its first
+    checkpoint) resumes to the bytes of one that ran through."""
+    settings = dict(variant="np", steps=1500, seed=2, checkpoint_every=400, learning_starts=200)
+    whole = tmp_path / "whole"
+    phaserl.train(gym.make("CartPole-v1"), **settings, out=whole)
+    cut = tmp_path / "cut"
+
+    def stop(e):
+        if e["env_step"] >= 900 and (cut / "checkpoint.bin").exists():
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        phaserl.train(gym.make("CartPole-v1"), **settings, out=cut, callback=stop)
+    assert not (cut / "policy.phrl").exists()
+    seen = []
+    phaserl.train(gym.make("CartPole-v1"), **settings, out=cut, resume=True,
+                  callback=lambda e: seen.append(e["env_step"]))
+    assert min(seen) > 800, seen[:3]  # from the checkpoint after step 800, not from the start
+    names = ("policy.phrl", "log.csv", "config.toml")
+    assert {n: (cut / n).read_bytes() for n in names} == {n: (whole / n).read_bytes() for n in names}
+
+
 class Faulty(gym.Wrapper):
     """Pendulum that goes wrong at one step: it raises, or gives NaN or the wrong shape."""
 
