@@ -13,20 +13,20 @@ use crate::files::policy_file;
 pub(super) struct ImportOnnxArgs {
     /// The ONNX model: a chain of Gemm (or MatMul + Add) layers with Relu, Tanh, Sigmoid or
     /// Identity between them and an optional Sub/Div normalisation of its input.
-    model: PathBuf,
+    pub(super) model: PathBuf,
     /// What the outputs mean (default: actor if the graph ends in Tanh, q otherwise).
     #[arg(long, value_enum)]
-    head: Option<HeadArg>,
+    pub(super) head: Option<HeadArg>,
     /// An actor's lower action bound: one value for every dimension, or one per dimension
     /// (comma-separated); default -1.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    action_low: Vec<f32>,
+    pub(super) action_low: Vec<f32>,
     /// An actor's upper action bound, as --action-low; default 1.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    action_high: Vec<f32>,
+    pub(super) action_high: Vec<f32>,
     /// Where to write the policy.
     #[arg(long)]
-    out: PathBuf,
+    pub(super) out: PathBuf,
 }
 
 pub(super) fn import_onnx(a: ImportOnnxArgs) -> Result<()> {

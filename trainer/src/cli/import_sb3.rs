@@ -12,24 +12,24 @@ use crate::import::Sb3Options;
 pub(super) struct ImportSb3Args {
     /// The model: the .zip that `model.save` writes, or the policy's state dict saved as
     /// .safetensors (`safetensors.torch.save_file(model.policy.state_dict(), PATH)`).
-    model: PathBuf,
+    pub(super) model: PathBuf,
     /// The VecNormalize statistics (`VecNormalize.save`), which become the input normalisation.
     #[arg(long, value_name = "PKL")]
-    vecnormalize: Option<PathBuf>,
+    pub(super) vecnormalize: Option<PathBuf>,
     /// An actor's lower action bound: one value, or one per dimension (comma-separated).
     /// Default: the .zip's action space; -1 for a state dict.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    action_low: Vec<f32>,
+    pub(super) action_low: Vec<f32>,
     /// An actor's upper action bound, as --action-low (default: the action space, or 1).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    action_high: Vec<f32>,
+    pub(super) action_high: Vec<f32>,
     /// The hidden layers' activation, for a state dict (default: the .zip's policy_kwargs, or
     /// SB3's ReLU).
     #[arg(long, value_enum)]
-    activation: Option<ActivationArg>,
+    pub(super) activation: Option<ActivationArg>,
     /// Where to write the policy.
     #[arg(long)]
-    out: PathBuf,
+    pub(super) out: PathBuf,
 }
 
 pub(super) fn import_sb3(a: ImportSb3Args) -> Result<()> {

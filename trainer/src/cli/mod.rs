@@ -29,6 +29,7 @@ mod demo;
 mod eval;
 mod export;
 mod footprint;
+mod import;
 mod import_onnx;
 mod import_sb3;
 mod init;
@@ -45,6 +46,7 @@ use demo::{DemoArgs, demo};
 use eval::{EvalArgs, eval};
 use export::{ExportArgs, export};
 use footprint::{FootprintArgs, footprint};
+use import::{ImportArgs, import};
 use import_onnx::{ImportOnnxArgs, import_onnx};
 use import_sb3::{ImportSb3Args, import_sb3};
 use init::{InitArgs, init};
@@ -102,6 +104,9 @@ enum Command {
     /// Re-export a `phase` policy as a precomputed phase table (N weight sets around the cycle,
     /// served by nearest sample or linear interpolation).
     Export(ExportArgs),
+    /// Import a policy trained elsewhere, by its file: MODEL.onnx as import-onnx does, an SB3
+    /// MODEL.zip or STATE.safetensors as import-sb3 does.
+    Import(ImportArgs),
     /// Import a feed-forward policy from an ONNX model (Gemm or MatMul + Add layers, Relu,
     /// Tanh, Sigmoid) as a plain policy file.
     ImportOnnx(ImportOnnxArgs),
@@ -145,6 +150,7 @@ where
         Command::Rollout(a) => rollout(a),
         Command::Export(a) => export(a),
         Command::Plot(a) => plot(a),
+        Command::Import(a) => import(a),
         Command::ImportOnnx(a) => import_onnx(a),
         Command::ImportSb3(a) => import_sb3(a),
     };
@@ -182,7 +188,7 @@ mod tests {
     fn every_command_has_help() {
         let cli = Cli::command();
         let names: Vec<&str> = cli.get_subcommands().map(|c| c.get_name()).collect();
-        assert_eq!(names.len(), 15, "{names:?}");
+        assert_eq!(names.len(), 16, "{names:?}");
         for sub in cli.get_subcommands() {
             assert!(
                 sub.get_about().is_some(),

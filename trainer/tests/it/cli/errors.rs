@@ -460,6 +460,19 @@ fn imports_write_policies_or_refuse_in_one_line() {
             "one per action dimension (2)",
         ),
         (vec!["import-sb3", &d("refuse_sb3_cnn.zip")], "CNN"),
+        (vec!["import", &d("refuse_sb3_cnn.zip")], "CNN"),
+        (
+            vec!["import", &d("refuse_conv.onnx")],
+            "node 'conv1' (Conv)",
+        ),
+        (
+            vec!["import", &d("q_helper.onnx"), "--vecnormalize", "x.pkl"],
+            "Stable-Baselines3",
+        ),
+        (
+            vec!["import", &d("sb3_dqn_cartpole.zip"), "--head", "q"],
+            "ONNX graph's",
+        ),
         (vec!["import-sb3", &d("q_helper.onnx")], "safetensors"),
     ] {
         let mut args = args;
@@ -481,5 +494,22 @@ fn imports_write_policies_or_refuse_in_one_line() {
     ]));
     let shown = ok(&phaserl(&["inspect", o]));
     assert!(shown.contains("sb3-td3"), "{shown}");
+    // `import` picks the importer by the file: the same policy as `import-sb3`'s.
+    let via_import = tmp("via-import.phrl");
+    let v = via_import.to_str().unwrap();
+    ok(&phaserl(&[
+        "import",
+        &d("sb3_td3_pendulum.zip"),
+        "--vecnormalize",
+        &d("sb3_td3_pendulum_vecnormalize.pkl"),
+        "--out",
+        v,
+    ]));
+    assert_eq!(
+        std::fs::read(&via_import).unwrap(),
+        std::fs::read(&out).unwrap()
+    );
+    ok(&phaserl(&["import", &d("q_helper.onnx"), "--out", v]));
+    assert!(ok(&phaserl(&["inspect", v])).contains("algorithm onnx"));
     ok(&phaserl(&["act", o, "--obs", "1,0,0.5"]));
 }
