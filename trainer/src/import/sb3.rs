@@ -76,8 +76,7 @@ pub fn from_sb3(path: &Path, options: &Sb3Options) -> Result<ImportedMlp> {
     })?;
     let fail = |what: String| refuse(path, what);
     let (state, data) = if bytes.starts_with(b"PK") {
-        let (state, data) = read_zip(&bytes).map_err(fail)?;
-        (state, data)
+        read_zip(&bytes).map_err(fail)?
     } else {
         (
             read_safetensors(&bytes).map_err(fail)?,
