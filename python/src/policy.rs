@@ -7,7 +7,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use phaserl_export::{Head, Variant};
-use phaserl_runtime::{Action, Observation, Policy as RuntimePolicy, SliceWorkspace};
+use phaserl_runtime::{Action, Decision, Observation, Policy as RuntimePolicy, SliceWorkspace};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyBytes, PyDict};
@@ -323,24 +323,45 @@ impl Policy {
         let policy = self.runtime();
         let outputs_per = self.output_dim();
         let continuous = policy.head() == Head::Actor;
-        // The work, without the GIL: every row through the runtime in one workspace.
+        // The work, without the GIL: the rows sorted by the weight sets their phases use, so
+        // that each pass of `act_many` shares its sets, then put back in the caller's order.
         let run = || -> Result<Batch, phaserl_runtime::Error> {
-            let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
-            let mut ws = SliceWorkspace::new(&mut memory);
-            let mut outputs = Vec::with_capacity(n * outputs_per);
-            let (mut indices, mut actions) = (Vec::new(), Vec::new());
+            let mut row_phases = Vec::with_capacity(n);
             for (i, row) in rows.chunks(d.max(1)).take(n).enumerate() {
-                let phase = match (&estimator, &phases) {
+                row_phases.push(match (&estimator, &phases) {
                     (Some(e), _) => e.clone().phase(row)?,
                     (None, Some(p)) => p[i],
                     (None, None) => 0.0,
-                };
-                let decision = policy.act(&mut ws, row, phase)?;
-                outputs.extend_from_slice(decision.outputs);
+                });
+            }
+            let mut order: Vec<usize> = (0..n).collect();
+            let mut sets = Vec::with_capacity(n);
+            for &p in &row_phases {
+                sets.push(policy.weight_sets(p)?);
+            }
+            order.sort_by_key(|&i| sets[i]);
+            let mut sorted_rows = Vec::with_capacity(n * d);
+            for &i in &order {
+                sorted_rows.extend_from_slice(&rows[i * d..(i + 1) * d]);
+            }
+            let sorted_phases: Vec<f32> = order.iter().map(|&i| row_phases[i]).collect();
+            let mut outputs = vec![0.0f32; n * outputs_per];
+            let mut indices = vec![0i64; if continuous { 0 } else { n }];
+            let mut actions = vec![0.0f32; if continuous { n * outputs_per } else { 0 }];
+            let put = |k: usize, decision: Decision<'_>| {
+                let i = order[k];
+                let at = i * outputs_per..(i + 1) * outputs_per;
+                outputs[at.clone()].copy_from_slice(decision.outputs);
                 match decision.action {
-                    Action::Discrete(a) => indices.push(a as i64),
-                    Action::Continuous(v) => actions.extend_from_slice(v),
+                    Action::Discrete(a) => indices[i] = a as i64,
+                    Action::Continuous(v) => actions[at].copy_from_slice(v),
                 }
+            };
+            let mut scratch = vec![0.0f32; policy.batch_scratch_len()];
+            if let Err(e) = act_many(policy, &mut scratch, &sorted_rows, &sorted_phases, put) {
+                // The sorted order met an error; report the one `act` gives the first row
+                // that has one in the caller's order.
+                return Err(first_error(policy, &rows, d, &row_phases).unwrap_or(e));
             }
             Ok((outputs, indices, actions))
         };
@@ -420,6 +441,36 @@ impl Policy {
         let phase = estimator.phase(&obs.to_slice()).map_err(errors::runtime)?;
         Ok(phase.into_pyobject(py)?.into_any().unbind())
     }
+}
+
+/// `Policy::act_many`, compiled for AVX where the CPU has it (the same bits either way).
+fn act_many(
+    policy: &RuntimePolicy<'_>,
+    scratch: &mut [f32],
+    obs: &[f32],
+    phases: &[f32],
+    each: impl FnMut(usize, Decision<'_>),
+) -> Result<(), phaserl_runtime::Error> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked on the line above.
+        return unsafe { policy.act_many_avx(scratch, obs, phases, each) };
+    }
+    policy.act_many(scratch, obs, phases, each)
+}
+
+/// The error `act` gives the first row (in order) that has one, if any does.
+fn first_error(
+    policy: &RuntimePolicy<'_>,
+    rows: &[f32],
+    d: usize,
+    phases: &[f32],
+) -> Option<phaserl_runtime::Error> {
+    let mut memory = vec![0.0f32; 2 * policy.required_capacity()];
+    let mut ws = SliceWorkspace::new(&mut memory);
+    rows.chunks(d.max(1))
+        .zip(phases)
+        .find_map(|(row, &p)| policy.act(&mut ws, row, p).err())
 }
 
 /// Replays the episode log at `log` against `policy` bit for bit, as `phaserl replay` does: a

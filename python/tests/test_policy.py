@@ -97,8 +97,9 @@ def test_load_from_bytes_and_path_agree():
 @pytest.mark.parametrize("name", [*FEED_FORWARD, "hopper_phase_i8"])
 @pytest.mark.parametrize("rows, order", [(50, "sorted"), (203, "random")])
 def test_act_batch_equals_act(name, rows, order):
-    """Every row bit for bit `act`'s, whether the rows run four at a time (phases that share
-    weight sets; the batched kernels) or alone (the rest, and the rows left over)."""
+    """Every row bit for bit `act`'s, whether the rows run sixteen at a time through the
+    batched kernel (sorted by the weight sets their phases use, or not) or one at a time (the
+    integer and recurrent networks)."""
     p = load(name)
     obs = observations(p, rows, seed=3)
     if p.has_estimator:

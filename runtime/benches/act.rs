@@ -208,5 +208,55 @@ fn stream(words: &[u64]) -> u64 {
     xor_words(words)
 }
 
-criterion_group!(benches, bench, bench_recurrent);
+/// `act_many` over 4096 rows of the plain and phase actors (random phases, sorted as
+/// `act_batch` sorts them, so that each pass's rows share their weight sets), portable and,
+/// where the host has it, compiled for AVX: rows per second is 4096 over the time shown.
+fn bench_batch(c: &mut Criterion) {
+    const ROWS: usize = 4096;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let obs: Vec<f32> = (0..ROWS * 11)
+        .map(|_| rng.random_range(-1.0f32..1.0))
+        .collect();
+    let mut phases: Vec<f32> = (0..ROWS)
+        .map(|_| rng.random_range(0.0f32..std::f32::consts::TAU))
+        .collect();
+    phases.sort_by(f32::total_cmp);
+    let mut group = c.benchmark_group("act_many_4096_rows");
+    group.sample_size(10);
+    for (name, variant) in [
+        ("plain", Variant::NoPhase),
+        ("phase_k4", Variant::Functioned { control_points: 4 }),
+    ] {
+        let bytes = actor(variant);
+        let p = Policy::from_bytes(&bytes).unwrap();
+        let mut scratch = vec![0.0f32; p.batch_scratch_len()];
+        let mut sum = 0.0f32;
+        group.bench_function(format!("{name}_portable"), |b| {
+            b.iter(|| {
+                p.act_many(&mut scratch, black_box(&obs), black_box(&phases), |_, d| {
+                    sum += d.outputs[0]
+                })
+                .unwrap()
+            })
+        });
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            group.bench_function(format!("{name}_avx"), |b| {
+                b.iter(|| {
+                    // SAFETY: the host has AVX (checked just above).
+                    unsafe {
+                        p.act_many_avx(&mut scratch, black_box(&obs), black_box(&phases), |_, d| {
+                            sum += d.outputs[0]
+                        })
+                    }
+                    .unwrap()
+                })
+            });
+        }
+        black_box(sum);
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_recurrent, bench_batch);
 criterion_main!(benches);

@@ -18,7 +18,7 @@ use wide::f32x8;
 use crate::phase::ControlPoints;
 
 #[inline(always)]
-fn le(b: &[u8]) -> f32 {
+pub(crate) fn le(b: &[u8]) -> f32 {
     f32::from_le_bytes([b[0], b[1], b[2], b[3]])
 }
 
@@ -27,7 +27,7 @@ fn le(b: &[u8]) -> f32 {
 /// encoding; `i8` rows are scaled once, after their sum.
 pub(crate) trait Stored {
     /// Eight weights' bytes.
-    type Block: 'static;
+    type Block: 'static + AsRef<[u8]>;
     /// Bytes one weight takes.
     const BYTES: usize;
     /// Whether a row's sum is multiplied by the row's scale.
@@ -38,6 +38,11 @@ pub(crate) trait Stored {
     fn load8(b: &Self::Block) -> f32x8;
     /// One weight from its `BYTES` bytes.
     fn one(b: &[u8]) -> f32;
+    /// Weight `l` (below 8) of a block.
+    #[inline(always)]
+    fn at(b: &Self::Block, l: usize) -> f32 {
+        Self::one(&b.as_ref()[Self::BYTES * l..])
+    }
 }
 
 /// Whether this build's kernels serve `encoding` (each has a cargo feature, all on by default,
@@ -226,23 +231,23 @@ pub(crate) struct DenseWeights<'a> {
 /// One weight set of a layer, cut exactly: `outputs` rows of `inputs` stored weights,
 /// `outputs` biases, and for `i8` weights `outputs` scales.
 #[derive(Debug, Clone, Copy)]
-struct Set<'a> {
-    rows: &'a [u8],
-    bias: &'a [u8],
+pub(crate) struct Set<'a> {
+    pub(crate) rows: &'a [u8],
+    pub(crate) bias: &'a [u8],
     scales: &'a [u8],
 }
 
 /// A row's pre-activation from its sum: `scale * z + b` for scaled (`i8`) rows, `z + b`
 /// otherwise.
 #[inline(always)]
-fn affine<S: Stored>(z: f32, scale: f32, b: f32) -> f32 {
+pub(crate) fn affine<S: Stored>(z: f32, scale: f32, b: f32) -> f32 {
     if S::SCALED { scale * z + b } else { z + b }
 }
 
 impl<'a> Set<'a> {
     /// Row `k`'s scale (`i8` only; 1 where the set has none).
     #[inline(always)]
-    fn scale<S: Stored>(&self, k: usize) -> f32 {
+    pub(crate) fn scale<S: Stored>(&self, k: usize) -> f32 {
         if !S::SCALED {
             return 1.0;
         }
@@ -289,7 +294,7 @@ impl<'a> Set<'a> {
 impl<'a> DenseWeights<'a> {
     /// Weight set `s` (a control point, or a table sample), if the file holds it (a checked
     /// file always does).
-    fn set(&self, s: usize) -> Option<Set<'a>> {
+    pub(crate) fn set(&self, s: usize) -> Option<Set<'a>> {
         let row_bytes = self.inputs.checked_mul(self.weights.encoding().bytes())?;
         let len = self.outputs.checked_mul(row_bytes)?;
         let start = s.checked_mul(len)?;

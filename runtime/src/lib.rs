@@ -1,11 +1,11 @@
 #![doc = include_str!("../README.md")]
 #![no_std]
-#![cfg_attr(not(feature = "dsp"), forbid(unsafe_code))]
-#![cfg_attr(feature = "dsp", deny(unsafe_code))]
+#![deny(unsafe_code)]
 
 #[cfg(not(any(feature = "f32", feature = "f16", feature = "i8")))]
 compile_error!("the runtime serves no weights: enable at least one of the features f32, f16, i8");
 
+mod batch;
 #[cfg(all(feature = "dsp", target_arch = "arm", target_feature = "dsp"))]
 mod dsp;
 mod error;

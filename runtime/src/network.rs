@@ -155,7 +155,7 @@ impl Quantized<'_> {
 #[derive(Debug, Clone)]
 pub(crate) struct Network<'a> {
     file: PolicyFile<'a>,
-    phase: Option<PhaseMixer>,
+    pub(crate) phase: Option<PhaseMixer>,
 }
 
 impl<'a> Network<'a> {
@@ -222,7 +222,7 @@ impl<'a> Network<'a> {
         }
     }
 
-    fn layer(&self, i: usize) -> Option<Layer<'a>> {
+    pub(crate) fn layer(&self, i: usize) -> Option<Layer<'a>> {
         let spec = self.file.header().layers.get(i)?;
         let layout = self.file.layout().layers.get(i)?;
         if let (LayerSpec::Dense(d), Some(arrays)) = (spec, self.file.integer_dense(i)) {
@@ -255,7 +255,12 @@ impl<'a> Network<'a> {
 
     /// Writes the network's input (normalised observation, then the variant's phase inputs)
     /// into `buf` and returns its width.
-    fn stage_input(&self, obs: Observation<'_>, phase: f32, buf: &mut [f32]) -> Result<usize> {
+    pub(crate) fn stage_input(
+        &self,
+        obs: Observation<'_>,
+        phase: f32,
+        buf: &mut [f32],
+    ) -> Result<usize> {
         let expected = self.observation_dim();
         if obs.len() != expected {
             return Err(Error::ObservationLength {
@@ -375,7 +380,7 @@ impl<'a> Network<'a> {
 }
 
 /// One layer, as the forward pass reads it.
-enum Layer<'a> {
+pub(crate) enum Layer<'a> {
     Integer(IntegerLayer<'a>),
     Dense(DenseWeights<'a>),
     Gru(GruWeights<'a>),

@@ -19,7 +19,7 @@ use crate::{Error, Result};
 pub const CYCLE: f32 = core::f32::consts::TAU;
 
 /// The four weight sets that make up the weights at one phase, and how much each contributes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ControlPoints {
     /// Indices of the four control points, in spline order (`i - 1, i, i + 1, i + 2` mod `k`).
     pub indices: [u16; 4],

@@ -2,9 +2,10 @@
 
 use phaserl_export::{Head, PolicyFile};
 
+use crate::batch::{LANES, Vector};
 use crate::estimator::PhaseEstimator;
 use crate::gru::RecurrentState;
-use crate::network::{Buffers, LayerInput, Network, Observation};
+use crate::network::{Buffers, LayerInput, Network, Observation, SliceWorkspace};
 use crate::{Error, Result};
 
 /// An action chosen by a policy.
@@ -142,6 +143,12 @@ impl<'a> Policy<'a> {
         probe: impl FnMut(usize, LayerInput<'_>),
     ) -> Result<Decision<'w>> {
         let (y, spare) = self.network.forward(workspace, state, obs, phase, probe)?;
+        self.decision(y, spare)
+    }
+
+    /// The network's outputs `y` as a decision: the greedy action, or the actor's outputs
+    /// mapped onto the bounds (written into `spare`).
+    fn decision<'w>(&self, y: &'w [f32], spare: &'w mut [f32]) -> Result<Decision<'w>> {
         match self.head {
             Head::QValues => Ok(Decision {
                 outputs: y,
@@ -178,6 +185,118 @@ impl<'a> Policy<'a> {
         phase: f32,
     ) -> Result<Decision<'w>> {
         self.decide(workspace, &mut [], Observation::Values(obs), phase)
+    }
+
+    /// Observations [`act_many`](Self::act_many) takes a pass.
+    pub const BATCH_ROWS: usize = LANES;
+
+    /// Values of scratch memory [`act_many`](Self::act_many) needs: two activation buffers
+    /// for [`BATCH_ROWS`](Self::BATCH_ROWS) observations, and two for one observation.
+    pub fn batch_scratch_len(&self) -> usize {
+        let width = self.required_capacity();
+        2 * LANES * width + 2 * width
+    }
+
+    /// The decisions of a feed-forward policy for many observations: `obs` holds one
+    /// [`observation_dim`](Self::observation_dim) row per entry of `phases`, and `each` is
+    /// handed every row's index and decision, in order. Each decision is bit for bit what
+    /// [`act`](Self::act) gives that row, but a wide network runs several times faster:
+    /// [`BATCH_ROWS`](Self::BATCH_ROWS) rows a pass, laid out side by side, share each
+    /// weight the pass reads, and each row's sums keep the documented order.
+    ///
+    /// `scratch` holds at least [`batch_scratch_len`](Self::batch_scratch_len) values (else
+    /// [`Error::Capacity`]). Rows sorted by [`weight_sets`](Self::weight_sets) run fastest
+    /// through a phase table or a spline over more than four control points. On an error,
+    /// `each` has seen every row before the first that has one, and the error is the one
+    /// `act` gives that row. Networks with integer or GRU layers run one row at a time.
+    pub fn act_many(
+        &self,
+        scratch: &mut [f32],
+        obs: &[f32],
+        phases: &[f32],
+        each: impl FnMut(usize, Decision<'_>),
+    ) -> Result<()> {
+        self.many::<wide::f32x8>(scratch, obs, phases, each)
+    }
+
+    /// [`act_many`](Self::act_many) compiled for AVX's 256-bit registers, with the same bits,
+    /// about twice as fast as the baseline x86-64 build.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX (`is_x86_feature_detected!("avx")`): the function runs its
+    /// instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    pub fn act_many_avx(
+        &self,
+        scratch: &mut [f32],
+        obs: &[f32],
+        phases: &[f32],
+        each: impl FnMut(usize, Decision<'_>),
+    ) -> Result<()> {
+        self.many::<crate::batch::avx::Avx>(scratch, obs, phases, each)
+    }
+
+    /// Which weight sets a phase layer uses at `phase` (`None` for a policy without phase
+    /// layers): rows whose phases use the same sets share their work in
+    /// [`act_many`](Self::act_many).
+    pub fn weight_sets(&self, phase: f32) -> Result<Option<[u16; 4]>> {
+        match &self.network.phase {
+            Some(mixer) => Ok(Some(mixer.eval(phase)?.indices)),
+            None => Ok(None),
+        }
+    }
+
+    /// The body of [`act_many`](Self::act_many), inlined into both entry points so that each
+    /// compiles it for its own registers.
+    #[inline(always)]
+    fn many<V: Vector>(
+        &self,
+        scratch: &mut [f32],
+        obs: &[f32],
+        phases: &[f32],
+        mut each: impl FnMut(usize, Decision<'_>),
+    ) -> Result<()> {
+        let needed = self.batch_scratch_len();
+        if scratch.len() < needed {
+            return Err(Error::Capacity {
+                needed,
+                capacity: scratch.len(),
+            });
+        }
+        let d = self.observation_dim();
+        if obs.len() != phases.len() * d {
+            return Err(Error::ObservationLength {
+                expected: phases.len() * d,
+                got: obs.len(),
+            });
+        }
+        let width = self.required_capacity();
+        let (lanes, one) = scratch[..needed].split_at_mut(2 * LANES * width);
+        let (front, back) = lanes.as_chunks_mut::<LANES>().0.split_at_mut(width);
+        let batches = self.network.batches();
+        for (c, p) in phases.chunks(LANES).enumerate() {
+            let first = c * LANES;
+            let o = &obs[first * d..(first + p.len()) * d];
+            let (row, spare) = one.split_at_mut(width);
+            if batches && let Ok(n) = self.network.forward_lanes::<V>(front, back, row, o, p) {
+                for lane in 0..p.len() {
+                    for (v, x) in row[..n].iter_mut().zip(front.iter()) {
+                        *v = x[lane];
+                    }
+                    each(first + lane, self.decision(&row[..n], spare)?);
+                }
+                continue;
+            }
+            // One row at a time: a network the lanes do not serve, or a pass that met an
+            // error, which `act` then finds in its row.
+            let mut ws = SliceWorkspace::new(one);
+            for (r, &phase) in p.iter().enumerate() {
+                each(first + r, self.act(&mut ws, &o[r * d..r * d + d], phase)?);
+            }
+        }
+        Ok(())
     }
 
     /// One step of a recurrent policy (feed-forward ones work too and ignore `state`): the

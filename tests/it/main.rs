@@ -8,6 +8,7 @@
 //! it to, so the other modules' tests, on the harness's other threads, are not counted.
 
 mod bad_input;
+mod batch;
 mod c_api;
 mod estimator;
 mod import;

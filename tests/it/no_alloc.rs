@@ -104,6 +104,30 @@ fn ten_thousand_actions_allocate_nothing() {
 }
 
 #[test]
+fn a_batch_allocates_nothing() {
+    let (_, bytes) = random_policy(
+        Variant::Functioned { control_points: 4 },
+        &[11, 64, 32, 3],
+        Head::Actor,
+        true,
+        77,
+    );
+    let policy = Policy::from_bytes(&bytes).unwrap();
+    let rows = 100;
+    let obs: Vec<f32> = (0..rows * 11).map(|j| (j as f32 * 0.13).sin()).collect();
+    let phases: Vec<f32> = (0..rows).map(|r| r as f32 * 0.07).collect();
+    let mut scratch = vec![0.0f32; policy.batch_scratch_len()];
+    let ((seen, result), allocations) = count(|| {
+        let mut seen = 0;
+        let result = policy.act_many(&mut scratch, &obs, &phases, |_, _| seen += 1);
+        (seen, result)
+    });
+    result.unwrap();
+    assert_eq!(seen, rows);
+    assert_eq!(allocations, 0, "act_many allocated");
+}
+
+#[test]
 fn a_recurrent_episode_allocates_nothing() {
     use phaserl::export::Activation;
     use phaserl::runtime::RecurrentState;
