@@ -75,6 +75,14 @@ pub trait Environment {
     fn take_error(&mut self) -> Option<crate::Error> {
         None
     }
+    /// Whether only [`reset`](Self::reset) draws from the random source (never
+    /// [`step`](Self::step)), and a reset leaves nothing of the episode before it: then each
+    /// episode's start depends on the seed and its index alone, and an evaluation may run
+    /// episodes side by side (from [`save_state`](Self::save_state)s) with the results of
+    /// running them one after another.
+    fn draws_only_at_reset(&self) -> bool {
+        false
+    }
     /// A text picture of the current state, a line per grid row from the top, for a viewer
     /// (Gymnasium's `render`); `None` for an environment without one.
     fn text_frame(&self) -> Option<String> {
@@ -125,6 +133,9 @@ impl<E: Environment + ?Sized> Environment for Box<E> {
     }
     fn take_error(&mut self) -> Option<crate::Error> {
         (**self).take_error()
+    }
+    fn draws_only_at_reset(&self) -> bool {
+        (**self).draws_only_at_reset()
     }
     fn text_frame(&self) -> Option<String> {
         (**self).text_frame()

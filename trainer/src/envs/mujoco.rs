@@ -331,6 +331,12 @@ impl Environment for Locomotion {
         Ok(())
     }
 
+    /// Gymnasium's MuJoCo tasks are deterministic between resets, and a reset starts from
+    /// `mj_resetData`.
+    fn draws_only_at_reset(&self) -> bool {
+        true
+    }
+
     fn step(&mut self, action: Action<'_>) -> Step {
         let mut exact = std::mem::take(&mut self.action64);
         exact.clear();

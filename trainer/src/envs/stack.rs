@@ -58,6 +58,10 @@ impl<E: Environment> Environment for FrameStack<E> {
     fn text_frame(&self) -> Option<String> {
         self.env.text_frame()
     }
+    /// The stack refills from the inner task's reset, and keeps its frames in its state.
+    fn draws_only_at_reset(&self) -> bool {
+        self.env.draws_only_at_reset()
+    }
     fn step(&mut self, action: Action<'_>) -> Step {
         let step = self.env.step(action);
         let d = self.env.observation_dim();

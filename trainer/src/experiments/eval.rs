@@ -76,6 +76,12 @@ pub fn evaluate<E: Environment + ?Sized>(
 }
 
 /// [`evaluate`], recording every step of the policy into `log` when one is given.
+///
+/// Without a log, a feed-forward policy on an environment whose episodes depend only on the
+/// seed and their index ([`Environment::draws_only_at_reset`]) runs its episodes side by side,
+/// its decisions batched through [`Policy::act_many`]: the same decisions, bit for bit, so the
+/// same results as one episode after another (anything that goes wrong there runs them again
+/// one after another, which reports it as always).
 pub fn evaluate_recorded<E: Environment + ?Sized>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
@@ -83,7 +89,163 @@ pub fn evaluate_recorded<E: Environment + ?Sized>(
     seed: u64,
     log: Option<&mut Recorder>,
 ) -> Result<EvalStats> {
+    if let (None, Some(p)) = (&log, policy)
+        && episodes > 1
+        && !p.is_recurrent()
+        && env.draws_only_at_reset()
+        && p.observation_dim() == env.observation_dim()
+        && let Ok(stats) = evaluate_side_by_side(env, p, episodes, seed)
+    {
+        return Ok(stats);
+    }
     evaluate_probed(env, policy, episodes, seed, log, |_, _| {})
+}
+
+/// Episodes a side-by-side evaluation keeps running at once: four passes of `act_many`.
+const SIDE_BY_SIDE: usize = 4 * Policy::BATCH_ROWS;
+
+/// One episode of a side-by-side evaluation.
+struct Running {
+    /// The environment's state, between steps.
+    state: Vec<u8>,
+    /// The policy's own phase estimator, if it carries one.
+    estimator: Option<phaserl_runtime::PhaseEstimator>,
+    observation: Vec<f32>,
+    phase: f32,
+    index: usize,
+    steps: u32,
+    ret: f64,
+    done: bool,
+}
+
+/// [`evaluate`] of a feed-forward `policy` with up to 64 episodes running at
+/// once, each in its own saved environment state, for an environment that
+/// [draws only at reset](Environment::draws_only_at_reset): episode `e` starts from the state
+/// after `e + 1` resets from `seed`, as it does one after another, and its steps are the same
+/// decisions of the same policy. An environment that cannot save its state, or a policy whose
+/// actions do not fit it, is an error ([`evaluate_recorded`] then runs the episodes one after
+/// another).
+pub fn evaluate_side_by_side<E: Environment + ?Sized>(
+    env: &mut E,
+    policy: &Policy<'_>,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalStats> {
+    let space = env.action_space();
+    let estimator = policy.estimator()?;
+    let mut at_phase = vec![0u64; estimator.map_or(0, |e| e.spec().phases as usize)];
+    env.reset(Some(seed));
+    checked(env)?;
+    let mut next_start = env.save_state()?;
+    let (mut started, mut results) = (0usize, Vec::new());
+    let mut running: Vec<Running> = Vec::new();
+    let mut scratch = vec![0.0f32; policy.batch_scratch_len()];
+    let (mut rows, mut phases, mut actions) = (Vec::new(), Vec::new(), Vec::new());
+    let width = policy.output_dim();
+    loop {
+        while running.len() < SIDE_BY_SIDE && started < episodes {
+            if started > 0 {
+                env.load_state(&next_start)?;
+                env.reset(None);
+                checked(env)?;
+                next_start = env.save_state()?;
+            }
+            env.load_state(&next_start)?;
+            let mut estimator = estimator;
+            if let Some(e) = &mut estimator {
+                e.reset();
+            }
+            running.push(Running {
+                state: next_start.clone(),
+                estimator,
+                observation: env.observation().to_vec(),
+                phase: env.phase(),
+                index: started,
+                steps: 0,
+                ret: 0.0,
+                done: false,
+            });
+            results.push((0.0, 0.0));
+            started += 1;
+        }
+        if running.is_empty() {
+            break;
+        }
+        rows.clear();
+        phases.clear();
+        for r in &mut running {
+            let phase = match &mut r.estimator {
+                Some(est) => {
+                    let phase = est.phase(&r.observation)?;
+                    let n = at_phase.len();
+                    let i = (phase / phaserl_runtime::math::CYCLE * n as f32).round() as usize;
+                    at_phase[i % n] += 1;
+                    phase
+                }
+                None => r.phase,
+            };
+            rows.extend_from_slice(&r.observation);
+            phases.push(phase);
+        }
+        actions.clear();
+        let mut fits = true;
+        let mut take = |_: usize, d: phaserl_runtime::Decision<'_>| match (d.action, &space) {
+            (Action::Continuous(a), ActionSpace::Continuous { low, .. })
+                if a.len() == low.len() =>
+            {
+                actions.extend_from_slice(a)
+            }
+            _ => fits = false,
+        };
+        act_many(policy, &mut scratch, &rows, &phases, &mut take)?;
+        if !fits || actions.len() != running.len() * width {
+            return Err(Error::Mismatch(
+                "the policy's actions do not fit the task's action space".into(),
+            ));
+        }
+        for (r, action) in running.iter_mut().zip(actions.chunks_exact(width.max(1))) {
+            env.load_state(&r.state)?;
+            let s = env.step(Action::Continuous(action));
+            checked(env)?;
+            r.steps += 1;
+            r.ret += f64::from(s.reward);
+            if s.terminated || s.truncated {
+                results[r.index] = (f64::from(r.steps), r.ret);
+                r.done = true;
+            } else {
+                r.state = env.save_state()?;
+                r.observation.clear();
+                r.observation.extend_from_slice(env.observation());
+                r.phase = env.phase();
+            }
+        }
+        running.retain(|r| !r.done);
+    }
+    let (steps, returns): (Vec<f64>, Vec<f64>) = results.into_iter().unzip();
+    let total: u64 = at_phase.iter().sum();
+    Ok(EvalStats {
+        episodes,
+        steps: Interval::of(&steps),
+        ret: Interval::of(&returns),
+        phase_occupancy: (total > 0)
+            .then(|| at_phase.iter().map(|&c| c as f64 / total as f64).collect()),
+    })
+}
+
+/// `Policy::act_many`, compiled for AVX where the CPU has it (the same bits either way).
+fn act_many(
+    policy: &Policy<'_>,
+    scratch: &mut [f32],
+    obs: &[f32],
+    phases: &[f32],
+    each: impl FnMut(usize, phaserl_runtime::Decision<'_>),
+) -> std::result::Result<(), phaserl_runtime::Error> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked on the line above.
+        return unsafe { policy.act_many_avx(scratch, obs, phases, each) };
+    }
+    policy.act_many(scratch, obs, phases, each)
 }
 
 /// [`evaluate_recorded`], showing `probe` every layer's input at every step

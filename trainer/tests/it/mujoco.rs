@@ -123,3 +123,61 @@ fn phase_comes_from_the_runtime_estimator() {
     }
     assert!(seen.len() >= 2, "the phase never moved: {seen:?}");
 }
+
+/// Evaluation runs a feed-forward policy's MuJoCo episodes side by side, its decisions batched
+/// (`Policy::act_many`): the results are those of one episode after another, to the bit, for a
+/// plain actor, a phase actor reading the task's phase, and one carrying its own estimator.
+#[test]
+fn side_by_side_evaluation_gives_the_sequential_results() {
+    use phaserl_export::{Activation, Head, Variant};
+    use phaserl_runtime::Policy;
+    use phaserl_trainer::experiments::eval::{
+        evaluate_probed, evaluate_recorded, evaluate_side_by_side,
+    };
+    use phaserl_trainer::files::policy_file::{PolicyMeta, encode};
+    use phaserl_trainer::nn::Mlp;
+    use rand::SeedableRng;
+
+    let spec = EstimatorSpec {
+        height_index: 0,
+        velocity_index: 6,
+        phases: 8,
+        low: 1.2,
+        high: 1.3,
+    };
+    let cases = [
+        (Variant::NoPhase, None, None),
+        (Variant::Functioned { control_points: 4 }, Some(spec), None),
+        (Variant::Functioned { control_points: 4 }, None, Some(spec)),
+    ];
+    for (i, (variant, env_estimator, own)) in cases.into_iter().enumerate() {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(40 + i as u64);
+        let acts = [Activation::Relu, Activation::Relu, Activation::Tanh];
+        let mlp = Mlp::<f32>::new(variant, &[11, 32, 24, 3], &acts, &mut rng).unwrap();
+        let (low, high) = ([-1.0f32; 3], [1.0f32; 3]);
+        let meta = PolicyMeta {
+            head: Head::Actor,
+            action_bounds: Some((&low, &high)),
+            estimator: own,
+            provenance: crate::support::provenance("hopper-v5", "init"),
+        };
+        let bytes = encode(&mlp, &meta).unwrap();
+        let policy = Policy::from_bytes(&bytes).unwrap();
+        let episodes = 70;
+        let fresh = || Locomotion::new(Body::Hopper, 1, env_estimator).unwrap();
+        let together = evaluate_side_by_side(&mut fresh(), &policy, episodes, 321).unwrap();
+        let alone =
+            evaluate_probed(&mut fresh(), Some(&policy), episodes, 321, None, |_, _| {}).unwrap();
+        assert_eq!(together, alone, "case {i}");
+        // What `phaserl eval` and the training evaluations call, on the boxed task they
+        // build: the side-by-side run (the box passes the task's answer on).
+        let mut boxed: Box<dyn Environment> = Box::new(fresh());
+        assert!(boxed.draws_only_at_reset());
+        let chosen = evaluate_recorded(&mut boxed, Some(&policy), episodes, 321, None).unwrap();
+        assert_eq!(chosen, alone, "case {i}");
+        assert!(
+            alone.steps.mean > 1.0,
+            "case {i}: episodes of one step show little"
+        );
+    }
+}
