@@ -81,7 +81,8 @@ pub fn evaluate<E: Environment + ?Sized>(
 /// seed and their index ([`Environment::draws_only_at_reset`]) runs its episodes side by side,
 /// its decisions batched through [`Policy::act_many`]: the same decisions, bit for bit, so the
 /// same results as one episode after another (anything that goes wrong there runs them again
-/// one after another, which reports it as always).
+/// one after another, which reports it as always). Either way `env` is left mid-evaluation:
+/// reset it before using it again.
 pub fn evaluate_recorded<E: Environment + ?Sized>(
     env: &mut E,
     policy: Option<&Policy<'_>>,
