@@ -358,7 +358,13 @@ impl Policy {
                 }
             };
             let mut scratch = vec![0.0f32; policy.batch_scratch_len()];
-            if let Err(e) = act_many(policy, &mut scratch, &sorted_rows, &sorted_phases, put) {
+            if let Err(e) = phaserl_trainer::experiments::eval::act_many(
+                policy,
+                &mut scratch,
+                &sorted_rows,
+                &sorted_phases,
+                put,
+            ) {
                 // The sorted order met an error; report the one `act` gives the first row
                 // that has one in the caller's order.
                 return Err(first_error(policy, &rows, d, &row_phases).unwrap_or(e));
@@ -441,22 +447,6 @@ impl Policy {
         let phase = estimator.phase(&obs.to_slice()).map_err(errors::runtime)?;
         Ok(phase.into_pyobject(py)?.into_any().unbind())
     }
-}
-
-/// `Policy::act_many`, compiled for AVX where the CPU has it (the same bits either way).
-fn act_many(
-    policy: &RuntimePolicy<'_>,
-    scratch: &mut [f32],
-    obs: &[f32],
-    phases: &[f32],
-    each: impl FnMut(usize, Decision<'_>),
-) -> Result<(), phaserl_runtime::Error> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX, checked on the line above.
-        return unsafe { policy.act_many_avx(scratch, obs, phases, each) };
-    }
-    policy.act_many(scratch, obs, phases, each)
 }
 
 /// The error `act` gives the first row (in order) that has one, if any does.

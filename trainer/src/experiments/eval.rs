@@ -62,6 +62,21 @@ pub struct EvalStats {
     pub phase_occupancy: Option<Vec<f64>>,
 }
 
+impl EvalStats {
+    /// From every episode's steps and return, and the steps counted at each of the policy's
+    /// estimator phases (empty without one).
+    fn of(steps: &[f64], returns: &[f64], at_phase: &[u64]) -> Self {
+        let total: u64 = at_phase.iter().sum();
+        EvalStats {
+            episodes: steps.len(),
+            steps: Interval::of(steps),
+            ret: Interval::of(returns),
+            phase_occupancy: (total > 0)
+                .then(|| at_phase.iter().map(|&c| c as f64 / total as f64).collect()),
+        }
+    }
+}
+
 /// Runs `episodes` episodes of `env`, acting greedily with `policy` through the runtime, or
 /// uniformly at random (seeded by `seed`) without one. A policy that carries a phase estimator
 /// computes its own phase from each observation, as a device does (reset at every episode's
@@ -223,18 +238,12 @@ pub fn evaluate_side_by_side<E: Environment + ?Sized>(
         running.retain(|r| !r.done);
     }
     let (steps, returns): (Vec<f64>, Vec<f64>) = results.into_iter().unzip();
-    let total: u64 = at_phase.iter().sum();
-    Ok(EvalStats {
-        episodes,
-        steps: Interval::of(&steps),
-        ret: Interval::of(&returns),
-        phase_occupancy: (total > 0)
-            .then(|| at_phase.iter().map(|&c| c as f64 / total as f64).collect()),
-    })
+    Ok(EvalStats::of(&steps, &returns, &at_phase))
 }
 
-/// `Policy::act_many`, compiled for AVX where the CPU has it (the same bits either way).
-fn act_many(
+/// [`Policy::act_many`] on this host's widest registers: compiled for AVX where the CPU has
+/// it (the same bits either way). What every batch of decisions on a host goes through.
+pub fn act_many(
     policy: &Policy<'_>,
     scratch: &mut [f32],
     obs: &[f32],
@@ -354,12 +363,5 @@ pub fn evaluate_probed<E: Environment + ?Sized>(
         steps.push(f64::from(n));
         returns.push(ret);
     }
-    let total: u64 = at_phase.iter().sum();
-    Ok(EvalStats {
-        episodes,
-        steps: Interval::of(&steps),
-        ret: Interval::of(&returns),
-        phase_occupancy: (total > 0)
-            .then(|| at_phase.iter().map(|&c| c as f64 / total as f64).collect()),
-    })
+    Ok(EvalStats::of(&steps, &returns, &at_phase))
 }

@@ -97,17 +97,22 @@ fn shapes_limits_and_resets() {
     }
 }
 
-/// With an estimator the environment's phase is the runtime estimator's phase of its own
-/// observation.
-#[test]
-fn phase_comes_from_the_runtime_estimator() {
-    let spec = EstimatorSpec {
+/// An eight-phase height-band estimator for Hopper.
+fn hopper_estimator() -> EstimatorSpec {
+    EstimatorSpec {
         height_index: 0,
         velocity_index: 6,
         phases: 8,
         low: 1.2,
         high: 1.3,
-    };
+    }
+}
+
+/// With an estimator the environment's phase is the runtime estimator's phase of its own
+/// observation.
+#[test]
+fn phase_comes_from_the_runtime_estimator() {
+    let spec = hopper_estimator();
     let mut env = Locomotion::new(Body::Hopper, 1, Some(spec)).unwrap();
     let mut estimator = phaserl_runtime::PhaseEstimator::new(spec).unwrap();
     assert_eq!(env.phase(), estimator.phase(env.observation()).unwrap());
@@ -138,13 +143,7 @@ fn side_by_side_evaluation_gives_the_sequential_results() {
     use phaserl_trainer::nn::Mlp;
     use rand::SeedableRng;
 
-    let spec = EstimatorSpec {
-        height_index: 0,
-        velocity_index: 6,
-        phases: 8,
-        low: 1.2,
-        high: 1.3,
-    };
+    let spec = hopper_estimator();
     let cases = [
         (Variant::NoPhase, None, None),
         (Variant::Functioned { control_points: 4 }, Some(spec), None),
