@@ -23,7 +23,7 @@
 
 use phaserl_export::{Activation, WeightEncoding};
 
-use crate::layers::{DenseWeights, Stored, activate, affine, le};
+use crate::layers::{DenseWeights, Stored, affine, le, mix2, mix4, output};
 use crate::network::{Layer, Network, Observation};
 use crate::phase::ControlPoints;
 use crate::{Error, Result};
@@ -318,24 +318,11 @@ fn pre_activations<const O: usize, S: Stored, V: Vector>(
     Some(z)
 }
 
-/// Every lane's output from its pre-activation `z`, clearing `finite` if any `z` is NaN or
-/// infinite: what the one-observation layers do, for a row of lanes, the activation chosen
-/// once.
+/// Every lane's output from its pre-activation `z` ([`output`] lane by lane).
 #[inline(always)]
 fn finish(act: Activation, z: &Lanes, y: &mut Lanes, finite: &mut bool) {
-    *finite &= z.iter().all(|z| z.is_finite());
-    match act {
-        Activation::Linear => *y = *z,
-        Activation::Relu => {
-            for (y, &z) in y.iter_mut().zip(z) {
-                *y = activate(Activation::Relu, z);
-            }
-        }
-        _ => {
-            for (y, &z) in y.iter_mut().zip(z) {
-                *y = activate(act, z);
-            }
-        }
+    for (y, &z) in y.iter_mut().zip(z) {
+        *y = output(act, z, finite);
     }
 }
 
@@ -424,12 +411,12 @@ fn outputs<const O: usize, S: Stored, V: Vector>(
             1 => z = *a0,
             2 => {
                 for (r, z) in z.iter_mut().enumerate() {
-                    *z = c0[r] * a0[r] + c1[r] * a1[r];
+                    *z = mix2([c0[r], c1[r]], [a0[r], a1[r]]);
                 }
             }
             _ => {
                 for (r, z) in z.iter_mut().enumerate() {
-                    *z = ((c0[r] * a0[r] + c1[r] * a1[r]) + c2[r] * a2[r]) + c3[r] * a3[r];
+                    *z = mix4([c0[r], c1[r], c2[r], c3[r]], [a0[r], a1[r], a2[r], a3[r]]);
                 }
             }
         }

@@ -200,10 +200,22 @@ pub fn activate(activation: Activation, x: f32) -> f32 {
     }
 }
 
+/// A linear phase table's mix of its two sets' pre-activations `a`, in its one order.
+#[inline(always)]
+pub(crate) fn mix2(c: [f32; 2], a: [f32; 2]) -> f32 {
+    c[0] * a[0] + c[1] * a[1]
+}
+
+/// The spline's mix of its four sets' pre-activations `a`, in its one order.
+#[inline(always)]
+pub(crate) fn mix4(c: [f32; 4], a: [f32; 4]) -> f32 {
+    ((c[0] * a[0] + c[1] * a[1]) + c[2] * a[2]) + c[3] * a[3]
+}
+
 /// `activation(z)`, clearing `finite` if `z` is NaN or infinite: an activation can hide one
 /// (`relu(NaN)` is 0, `tanh(inf)` is 1), and a network that met one must say so.
 #[inline(always)]
-fn output(activation: Activation, z: f32, finite: &mut bool) -> f32 {
+pub(crate) fn output(activation: Activation, z: f32, finite: &mut bool) -> f32 {
     *finite &= z.is_finite();
     activate(activation, z)
 }
@@ -393,7 +405,7 @@ impl<'a> DenseWeights<'a> {
     fn forward_mixed<S: Stored>(&self, cps: &ControlPoints, x: &[f32], y: &mut [f32]) -> bool {
         let (act, mut finite) = (self.activation, true);
         let [i0, i1, i2, i3] = cps.indices.map(usize::from);
-        let [c0, c1, c2, c3] = cps.weights;
+        let [c0, c1, ..] = cps.weights;
         let (x, rb, outputs) = self.shape::<S>(x, y);
         let n = x.len();
         let y = &mut y[..outputs];
@@ -412,8 +424,8 @@ impl<'a> DenseWeights<'a> {
                 {
                     let [za, zc, zb, zd] = dot_rows::<4, S>([a, c, b, d], x);
                     let mixed = [
-                        c0 * affine::<S>(za, sa, ba) + c1 * affine::<S>(zc, sc, bc),
-                        c0 * affine::<S>(zb, sb, bb) + c1 * affine::<S>(zd, sd, bd),
+                        mix2([c0, c1], [affine::<S>(za, sa, ba), affine::<S>(zc, sc, bc)]),
+                        mix2([c0, c1], [affine::<S>(zb, sb, bb), affine::<S>(zd, sd, bd)]),
                     ];
                     for (yo, z) in p.iter_mut().zip(mixed) {
                         *yo = output(act, z, &mut finite);
@@ -424,7 +436,7 @@ impl<'a> DenseWeights<'a> {
                 for (yo, ((a, ba, sa), (c, bc, sc))) in pairs.into_remainder().iter_mut().zip(rest)
                 {
                     let [za, zc] = dot_rows::<2, S>([a, c], x);
-                    let z = c0 * affine::<S>(za, sa, ba) + c1 * affine::<S>(zc, sc, bc);
+                    let z = mix2([c0, c1], [affine::<S>(za, sa, ba), affine::<S>(zc, sc, bc)]);
                     *yo = output(act, z, &mut finite);
                 }
                 finite
@@ -450,7 +462,7 @@ impl<'a> DenseWeights<'a> {
                         affine::<S>(z2, t2, b2),
                         affine::<S>(z3, t3, b3),
                     ];
-                    *yo = output(act, ((c0 * z0 + c1 * z1) + c2 * z2) + c3 * z3, &mut finite);
+                    *yo = output(act, mix4(cps.weights, [z0, z1, z2, z3]), &mut finite);
                 }
                 finite
             }

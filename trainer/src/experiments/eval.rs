@@ -2,7 +2,7 @@
 //! running the exported bytes would produce.
 
 use phaserl_runtime::probe::LayerInput;
-use phaserl_runtime::{Action, Observation, Policy, SliceWorkspace};
+use phaserl_runtime::{Action, Observation, PhaseEstimator, Policy, SliceWorkspace};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
@@ -117,6 +117,16 @@ pub fn evaluate_recorded<E: Environment + ?Sized>(
     evaluate_probed(env, policy, episodes, seed, log, |_, _| {})
 }
 
+/// The phase the policy's own estimator gives `obs`, counted in `at_phase` (a slot per
+/// estimator phase: they are `2 pi i / n` exactly as it computes them).
+fn counted_phase(est: &mut PhaseEstimator, obs: &[f32], at_phase: &mut [u64]) -> Result<f32> {
+    let phase = est.phase(obs)?;
+    let n = at_phase.len();
+    let i = (phase / phaserl_runtime::math::CYCLE * n as f32).round() as usize;
+    at_phase[i % n] += 1;
+    Ok(phase)
+}
+
 /// Episodes a side-by-side evaluation keeps running at once: four passes of `act_many`.
 const SIDE_BY_SIDE: usize = 4 * Policy::BATCH_ROWS;
 
@@ -125,7 +135,7 @@ struct Running {
     /// The environment's state, between steps.
     state: Vec<u8>,
     /// The policy's own phase estimator, if it carries one.
-    estimator: Option<phaserl_runtime::PhaseEstimator>,
+    estimator: Option<PhaseEstimator>,
     observation: Vec<f32>,
     phase: f32,
     index: usize,
@@ -166,7 +176,7 @@ pub fn evaluate_side_by_side<E: Environment + ?Sized>(
                 checked(env)?;
                 next_start = env.save_state()?;
             }
-            env.load_state(&next_start)?;
+            // `env` is in the state `next_start` holds: just reset (and saved) there.
             let mut estimator = estimator;
             if let Some(e) = &mut estimator {
                 e.reset();
@@ -191,13 +201,7 @@ pub fn evaluate_side_by_side<E: Environment + ?Sized>(
         phases.clear();
         for r in &mut running {
             let phase = match &mut r.estimator {
-                Some(est) => {
-                    let phase = est.phase(&r.observation)?;
-                    let n = at_phase.len();
-                    let i = (phase / phaserl_runtime::math::CYCLE * n as f32).round() as usize;
-                    at_phase[i % n] += 1;
-                    phase
-                }
+                Some(est) => counted_phase(est, &r.observation, &mut at_phase)?,
                 None => r.phase,
             };
             rows.extend_from_slice(&r.observation);
@@ -307,14 +311,7 @@ pub fn evaluate_probed<E: Environment + ?Sized>(
         loop {
             let obs = env.observation();
             let phase = match &mut estimator {
-                Some(est) => {
-                    let phase = est.phase(obs)?;
-                    // The estimator's phases are 2 pi i / n exactly as it computed them.
-                    let n = at_phase.len();
-                    let i = (phase / phaserl_runtime::math::CYCLE * n as f32).round() as usize;
-                    at_phase[i % n] += 1;
-                    phase
-                }
+                Some(est) => counted_phase(est, obs, &mut at_phase)?,
                 None => env.phase(),
             };
             let decision = match policy {
