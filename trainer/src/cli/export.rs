@@ -37,6 +37,21 @@ enum ActivationsArg {
     I8,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum RoundingArg {
+    /// Every weight to its nearest step.
+    Nearest,
+    /// GPTQ: each weight's rounding error taken up by the row's later weights, weighed by the
+    /// calibration inputs' second moments.
+    Gptq,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum OnOff {
+    On,
+    Off,
+}
+
 #[derive(clap::Args, Debug)]
 pub(super) struct ExportArgs {
     /// The policy file (a `phase` policy for `--table`).
@@ -70,6 +85,15 @@ pub(super) struct ExportArgs {
     /// stay int32).
     #[arg(long, value_name = "BITS")]
     input_bits: Option<u8>,
+    /// Correct each integer layer's biases for the mean shift its int8 weights give its
+    /// outputs on the calibration inputs (`b - (Q(W) - W) mean(x)`).
+    /// On by default.
+    #[arg(long, value_enum)]
+    bias_correction: Option<OnOff>,
+    /// How the integer layers' weights are rounded to int8: by GPTQ's error feedback against
+    /// the calibration inputs (the default), or each to its nearest step.
+    #[arg(long, value_enum)]
+    weight_rounding: Option<RoundingArg>,
     /// The task to calibrate on (default: the one the policy was trained on).
     #[arg(long, value_enum)]
     env: Option<EnvArg>,
@@ -93,6 +117,8 @@ struct Calibrate {
     spec: EnvSpec,
     episodes: usize,
     input_bits: u8,
+    bias_correction: bool,
+    weight_rounding: RoundingArg,
 }
 
 impl ExportArgs {
@@ -100,6 +126,8 @@ impl ExportArgs {
     fn calibrate(&self, file: &PolicyFile<'_>) -> Result<Option<Calibrate>> {
         let calibration_flags = self.calibrate_episodes.is_some()
             || self.input_bits.is_some()
+            || self.bias_correction.is_some()
+            || self.weight_rounding.is_some()
             || self.env.is_some()
             || self.setting.is_some()
             || self.p_wind.is_some()
@@ -107,8 +135,9 @@ impl ExportArgs {
         if self.activations == ActivationsArg::F32 {
             if calibration_flags {
                 return Err(Error::Usage(
-                    "--calibrate-episodes, --input-bits, --env, --setting, --p-wind and \
-                     --directions calibrate an integer export: add --activations i8"
+                    "--calibrate-episodes, --input-bits, --bias-correction, --weight-rounding, \
+                     --env, --setting, --p-wind and --directions calibrate an integer export: add \
+                     --activations i8"
                         .into(),
                 ));
             }
@@ -163,6 +192,8 @@ impl ExportArgs {
             spec,
             episodes,
             input_bits,
+            bias_correction: self.bias_correction != Some(OnOff::Off),
+            weight_rounding: self.weight_rounding.unwrap_or(RoundingArg::Gptq),
         }))
     }
 }
@@ -183,6 +214,8 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
         spec,
         episodes,
         input_bits,
+        bias_correction,
+        weight_rounding,
     }) = &calibrate
     {
         use crate::experiments::calibrate;
@@ -198,11 +231,18 @@ pub(super) fn export(a: ExportArgs) -> Result<()> {
             Some(phaserl_export::LayerSpec::Dense(_))
         );
         if dense_first {
-            let (balanced, first) = calibrate::balance_inputs(&bytes, &cal.entries)?;
-            bytes = balanced;
-            cal.ranges[0] = first;
+            bytes = calibrate::balance_inputs(&bytes, &mut cal)?;
         }
         let mode = calibrate::integer_mode(&PolicyFile::parse(&bytes)?, &cal.ranges, *input_bits)?;
+        let rounded = match weight_rounding {
+            RoundingArg::Nearest => bytes.clone(),
+            RoundingArg::Gptq => crate::experiments::weight_rounding::gptq(&bytes, &mode, &cal)?,
+        };
+        bytes = if *bias_correction {
+            crate::experiments::weight_rounding::correct_biases(&bytes, &rounded, &mode, &cal)?
+        } else {
+            rounded
+        };
         bytes = policy_file::reencode_integer(&bytes, &mode)?;
         outln!(
             "calibrated on {} over {} greedy episodes (seed {}, return {:.1} +- {:.1}):",

@@ -14,6 +14,9 @@ use crate::{Error, Result};
 pub struct Calibration {
     /// Per layer, `(min, max)` over every entry of its input at every step.
     pub ranges: Vec<(f32, f32)>,
+    /// Per layer, its input at every step, one after another: what
+    /// [`weight_rounding`](crate::experiments::weight_rounding) rounds the weights against.
+    pub inputs: Vec<Vec<f32>>,
     /// Per entry of the network's input (observation, then phase inputs), `(min, max)`.
     pub entries: Vec<(f32, f32)>,
     /// The rollouts themselves.
@@ -49,9 +52,12 @@ pub fn calibrate(
     let empty = (f32::INFINITY, f32::NEG_INFINITY);
     let mut ranges = vec![empty; layers];
     let mut entries = vec![empty; policy.file().header().network_inputs()];
-    let mut seen: Vec<Vec<f32>> = vec![Vec::new(); layers];
+    let mut inputs: Vec<Vec<f32>> = vec![Vec::new(); layers];
     let stats = evaluate_probed(&mut env, Some(&policy), episodes, seed, None, |l, input| {
-        if let (LayerInput::Values(v), Some(r)) = (input, ranges.get_mut(l)) {
+        if let (LayerInput::Values(v), Some(r), Some(seen)) =
+            (input, ranges.get_mut(l), inputs.get_mut(l))
+        {
+            seen.extend_from_slice(v);
             for &x in v {
                 r.0 = r.0.min(x);
                 r.1 = r.1.max(x);
@@ -60,21 +66,23 @@ pub fn calibrate(
                 for (e, &x) in entries.iter_mut().zip(v) {
                     *e = (e.0.min(x), e.1.max(x));
                 }
-            } else if percentile < 100.0 {
-                seen[l].extend_from_slice(v);
             }
         }
     })?;
-    for (r, values) in ranges.iter_mut().zip(&mut seen).skip(1) {
-        if values.is_empty() {
-            continue;
+    if percentile < 100.0 {
+        for (r, seen) in ranges.iter_mut().zip(&inputs).skip(1) {
+            if seen.is_empty() {
+                continue;
+            }
+            let mut values = seen.clone();
+            values.sort_by(f32::total_cmp);
+            let at = |q: f64| values[((q / 100.0) * (values.len() - 1) as f64).round() as usize];
+            *r = (at(100.0 - percentile), at(percentile));
         }
-        values.sort_by(f32::total_cmp);
-        let at = |q: f64| values[((q / 100.0) * (values.len() - 1) as f64).round() as usize];
-        *r = (at(100.0 - percentile), at(percentile));
     }
     Ok(Calibration {
         ranges,
+        inputs,
         entries,
         stats,
     })
@@ -84,13 +92,14 @@ pub fn calibrate(
 /// entry spans `[-1, 1]` over the calibration rollouts, and the first layer's weights and biases
 /// rescaled to compute the same function: `x' = (x - c) / h` with `c` and `h` the centre and
 /// half-width of entry `i`'s range, `W' = W diag(h)` and `b' = b + W c` (in f64, each set of a
-/// phase layer alike; an entry that never moved keeps `h = 1`). Returns the new bytes and the
-/// first layer's input range.
+/// phase layer alike; an entry that never moved keeps `h = 1`). Returns the new bytes, and
+/// rewrites `cal`'s first-layer range and inputs in the new input's units.
 ///
 /// One int8 scale then serves all entries of the first layer's input, where a raw observation
 /// would spend it on its widest entry (Hopper's velocities reach +-10 while its angles stay
 /// within +-1). The normalisation stays f32, as the file format's always is.
-pub fn balance_inputs(bytes: &[u8], entries: &[(f32, f32)]) -> Result<(Vec<u8>, (f32, f32))> {
+pub fn balance_inputs(bytes: &[u8], cal: &mut Calibration) -> Result<Vec<u8>> {
+    let entries = &cal.entries;
     use phaserl_export::layout::{LayerLayout, Layout};
     let file = PolicyFile::parse(bytes)?;
     let h = file.header();
@@ -171,7 +180,17 @@ pub fn balance_inputs(bytes: &[u8], entries: &[(f32, f32)]) -> Result<(Vec<u8>, 
         .fold((-1.0f32, 1.0f32), |(lo, hi), &(a, b)| {
             (lo.min(a), hi.max(b))
         });
-    Ok((phaserl_export::encode_to_vec(&header, &payload)?, rest))
+    if let Some(r) = cal.ranges.first_mut() {
+        *r = rest;
+    }
+    if let Some(seen) = cal.inputs.first_mut() {
+        for step in seen.chunks_exact_mut(inputs) {
+            for ((x, c), h) in step.iter_mut().zip(&centre).zip(&half) {
+                *x = ((f64::from(*x) - c) / h) as f32;
+            }
+        }
+    }
+    Ok(phaserl_export::encode_to_vec(&header, &payload)?)
 }
 
 /// The int8 quantizer of values in `[lo, hi]`, TFLite's choice: the range widened to hold 0,
@@ -197,12 +216,19 @@ fn with_scale(lo: f32, scale: f32) -> Quantizer {
     }
 }
 
+/// How far past its calibrated range a 16-bit network input still quantizes without clipping:
+/// four times it. Observations off the calibration rollouts reach past their extremes (Hopper's
+/// velocities do), and a clipped input entry errs by all of its excess, where the headroom costs
+/// two of the int16 step's fifteen bits, still far finer than the int8 layers after it. (An
+/// 8-bit input keeps its calibrated range, as TFLite's does: there two bits are too dear.)
+const INPUT_HEADROOM: f32 = 4.0;
+
 /// The integer mode for `file` from calibrated input `ranges`: every dense layer in integers,
 /// GRU layers in f32. Where a layer requantizes into the next, the next layer's scale is raised
 /// if needed above `input scale * largest weight scale`, so that every requantization
 /// multiplier is below 1 (the format has no left shift). With `input_bits` 16, the layers that
 /// read f32 values (the first, or one after a GRU) quantize them to symmetric int16:
-/// `scale = max(|lo|, |hi|) / 32767`, zero point 0.
+/// `scale = INPUT_HEADROOM max(|lo|, |hi|) / 32767`, zero point 0.
 pub fn integer_mode(
     file: &PolicyFile<'_>,
     ranges: &[(f32, f32)],
@@ -227,7 +253,7 @@ pub fn integer_mode(
                 let largest = lo.abs().max(hi.abs());
                 *q = Quantizer {
                     scale: if largest > 0.0 {
-                        largest / 32767.0
+                        INPUT_HEADROOM * largest / 32767.0
                     } else {
                         1.0 / 32767.0
                     },
@@ -277,6 +303,7 @@ fn largest_weight_scales(file: &PolicyFile<'_>) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiments::eval::Interval;
 
     /// The balanced policy computes the original's outputs (up to f32 rounding) at every phase,
     /// with every observation entry's calibrated range mapped onto [-1, 1].
@@ -317,8 +344,27 @@ mod tests {
             (3.0, 3.0),
             (-1e-3, 1e-3),
         ];
-        let (balanced, first) = balance_inputs(&bytes, &entries).unwrap();
-        assert_eq!(first, (-1.0, 1.0));
+        let mut cal = Calibration {
+            ranges: vec![(-10.0, 10.0); 2],
+            // Two steps: entry 1 at its range's centre and at its top, entry 2 half its
+            // half-width below its centre.
+            inputs: vec![
+                vec![0.0, 0.5, 0.25, 3.0, 0.0, 0.0, 1.0, 0.25, 3.0, 0.0],
+                vec![],
+            ],
+            entries: entries.to_vec(),
+            stats: EvalStats {
+                episodes: 0,
+                steps: Interval::of(&[]),
+                ret: Interval::of(&[]),
+                phase_occupancy: None,
+            },
+        };
+        let balanced = balance_inputs(&bytes, &mut cal).unwrap();
+        assert_eq!(cal.ranges[0], (-1.0, 1.0));
+        // The calibration inputs move with the entries.
+        let x = &cal.inputs[0];
+        assert_eq!([x[1], x[2], x[6], x[7]], [0.0, -0.5, 1.0, -0.5]);
         let file = PolicyFile::parse(&balanced).unwrap();
         assert!(file.header().observation_norm);
         let (a, b) = (

@@ -17,6 +17,7 @@ pub mod plot;
 pub mod run;
 pub mod spec;
 pub mod stats;
+pub mod weight_rounding;
 
 use std::path::Path;
 use std::sync::Mutex;

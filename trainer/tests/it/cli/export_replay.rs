@@ -260,25 +260,41 @@ fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
     ]));
     let q = tmp("int.phrl");
     let qs = q.to_str().unwrap();
-    let said = ok(&phaserl(&[
-        "export",
-        ps,
-        "--weights",
-        "i8",
-        "--activations",
-        "i8",
-        "--calibrate-episodes",
-        "3",
-        "--env",
-        "freeway",
-        "--out",
-        qs,
-    ]));
+    let export = |out: &str, extra: &[&str]| {
+        let base = [
+            "export",
+            ps,
+            "--weights",
+            "i8",
+            "--activations",
+            "i8",
+            "--calibrate-episodes",
+            "3",
+            "--env",
+            "freeway",
+            "--out",
+            out,
+        ];
+        ok(&phaserl(&[&base[..], extra].concat()))
+    };
+    let said = export(qs, &[]);
     assert!(
         said.contains("calibrated on freeway:8:8,pi:0 over 3 greedy episodes (seed 2026"),
         "{said}"
     );
     assert!(said.contains("activations i8, format version 5"), "{said}");
+    // The same export again gives the same bytes (GPTQ and the bias correction included); each
+    // rounding choice off gives other ones.
+    let again = tmp("int-again.phrl");
+    let first = std::fs::read(&q).unwrap();
+    for (extra, same) in [
+        (&[][..], true),
+        (&["--weight-rounding", "nearest"][..], false),
+        (&["--bias-correction", "off"][..], false),
+    ] {
+        export(again.to_str().unwrap(), extra);
+        assert_eq!(std::fs::read(&again).unwrap() == first, same, "{extra:?}");
+    }
     let j: serde_json::Value =
         serde_json::from_str(&ok(&phaserl(&["inspect", qs, "--json"]))).unwrap();
     assert_eq!(j["format_version"], 5);
@@ -294,22 +310,7 @@ fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
     );
     assert!(text.contains("layer 1: int8 input") && text.contains("dequantized to f32"));
     let wide = tmp("int16.phrl");
-    let said = ok(&phaserl(&[
-        "export",
-        ps,
-        "--weights",
-        "i8",
-        "--activations",
-        "i8",
-        "--calibrate-episodes",
-        "3",
-        "--env",
-        "freeway",
-        "--input-bits",
-        "16",
-        "--out",
-        wide.to_str().unwrap(),
-    ]));
+    let said = export(wide.to_str().unwrap(), &["--input-bits", "16"]);
     assert!(said.contains("format version 5"), "{said}");
     let text = ok(&phaserl(&["inspect", wide.to_str().unwrap()]));
     assert!(
@@ -397,6 +398,10 @@ fn integer_exports_calibrate_replay_and_refuse_what_cannot_apply() {
         ),
         (
             vec!["--weights", "i8", "--calibrate-episodes", "3"],
+            "--activations i8",
+        ),
+        (
+            vec!["--weights", "i8", "--bias-correction", "off"],
             "--activations i8",
         ),
         (
