@@ -173,11 +173,11 @@ pub fn gptq(bytes: &[u8], mode: &IntegerMode, cal: &Calibration) -> Result<Vec<u
         for o in 0..outputs {
             // The rows of output `o` in every set, and their common step.
             let group: Vec<usize> = (o..rows).step_by(outputs).collect();
-            let (mut largest, mut at) = (0.0f32, 0);
+            let (mut largest, mut at, mut sign) = (0.0f32, 0, 1.0f64);
             for &r in &group {
                 for (j, w) in weights[r * n..(r + 1) * n].iter().enumerate() {
                     if w.abs() > largest {
-                        (largest, at) = (w.abs(), r * n + j);
+                        (largest, at, sign) = (w.abs(), r * n + j, f64::from(w.signum()));
                     }
                 }
             }
@@ -203,8 +203,7 @@ pub fn gptq(bytes: &[u8], mode: &IntegerMode, cal: &Calibration) -> Result<Vec<u
                 }
             }
             if top < 127.0 {
-                let w = &mut weights[at];
-                *w = (127.0 * step).copysign(f64::from(*w)) as f32;
+                weights[at] = (sign * 127.0 * step) as f32;
             }
         }
     }
