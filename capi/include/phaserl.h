@@ -36,6 +36,7 @@ typedef enum phaserl_status {
     PHASERL_LOG_OTHER_POLICY = 14,   /* the log was recorded with another policy file */
     PHASERL_REPLAY_MISMATCH = 15,    /* a step's outputs or action differ from the log */
     PHASERL_NO_ESTIMATOR = 16,       /* the policy carries no phase estimator */
+    PHASERL_RECURRENT = 17,          /* a recurrent policy, where phaserl_act_many needs a feed-forward one */
     PHASERL_OTHER = 99
 } phaserl_status;
 
@@ -63,6 +64,24 @@ int phaserl_is_discrete(const phaserl_policy *p);
 phaserl_status phaserl_act(phaserl_policy *p, const float *obs, size_t obs_len, float phase,
                            float *outputs, size_t outputs_len, uint32_t *action_index,
                            float *action, size_t action_len);
+
+/* Floats of scratch memory phaserl_act_many() needs for this policy (0 for NULL). */
+size_t phaserl_batch_scratch_len(const phaserl_policy *p);
+
+/* Many decisions of a feed-forward policy at once: `rows` observations in `obs` (row after row,
+ * phaserl_observation_dim() floats each, obs_len in all) at phases[0..rows]. Row r's outputs go
+ * to outputs + r * phaserl_output_dim() (or NULL), its action to action_index[r] (a Q policy;
+ * or NULL) or to action + r * phaserl_output_dim() (an actor). Every row gets exactly
+ * phaserl_act()'s bits; a wide network runs several times faster, 16 rows a pass sharing each
+ * weight. `scratch` holds phaserl_batch_scratch_len() floats. Only reads the handle: threads
+ * may share one handle, each with its own scratch. On an error, *rows_done (if not NULL) says
+ * how many rows were written before the first bad one, whose status is returned; a recurrent
+ * policy gets PHASERL_RECURRENT, and short buffers are refused before any row runs. */
+phaserl_status phaserl_act_many(const phaserl_policy *p, float *scratch, size_t scratch_len,
+                                const float *obs, size_t obs_len, const float *phases,
+                                size_t rows, float *outputs, size_t outputs_len,
+                                uint32_t *action_index, float *action, size_t action_len,
+                                size_t *rows_done);
 
 /* For a policy that computes its phase itself (a self-generated phase, as on Hopper): the
  * estimator's phase for this observation into *phase, remembered for the next call. Call it

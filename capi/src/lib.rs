@@ -55,6 +55,8 @@ pub enum phaserl_status {
     PHASERL_REPLAY_MISMATCH = 15,
     /// The policy carries no phase estimator.
     PHASERL_NO_ESTIMATOR = 16,
+    /// A recurrent policy where only a feed-forward one will do (`phaserl_act_many`).
+    PHASERL_RECURRENT = 17,
     /// Anything else (a future error of the runtime).
     PHASERL_OTHER = 99,
 }
@@ -341,6 +343,143 @@ pub unsafe extern "C" fn phaserl_act(
 /// # Safety
 /// `p` is NULL or a live handle.
 #[unsafe(no_mangle)]
+pub unsafe extern "C" fn phaserl_batch_scratch_len(p: *const phaserl_policy) -> usize {
+    // SAFETY: forwarded.
+    unsafe { handle(p) }.map_or(0, |h| h.policy.batch_scratch_len())
+}
+
+/// See `phaserl.h`.
+///
+/// # Safety
+/// `p` is a live handle; `scratch` is valid for `scratch_len` floats and used by this call
+/// only; `obs` for `obs_len` floats; `phases` for `rows`; `outputs` (if not NULL) for
+/// `outputs_len`; `action_index` (if not NULL) for `rows` values; `action` (if not NULL) for
+/// `action_len`; `rows_done` NULL or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn phaserl_act_many(
+    p: *const phaserl_policy,
+    scratch: *mut f32,
+    scratch_len: usize,
+    obs: *const f32,
+    obs_len: usize,
+    phases: *const f32,
+    rows: usize,
+    outputs: *mut f32,
+    outputs_len: usize,
+    action_index: *mut u32,
+    action: *mut f32,
+    action_len: usize,
+    rows_done: *mut usize,
+) -> phaserl_status {
+    let mut done = 0;
+    // SAFETY: forwarded; every pointer's contract is the caller's.
+    let status = unsafe {
+        act_many(
+            p,
+            (scratch, scratch_len),
+            (obs, obs_len),
+            (phases, rows),
+            (outputs, outputs_len),
+            action_index,
+            (action, action_len),
+            &mut done,
+        )
+    };
+    if !rows_done.is_null() {
+        // SAFETY: writable by contract.
+        unsafe { rows_done.write(done) };
+    }
+    status
+}
+
+/// The body of [`phaserl_act_many`], each buffer with its length; `done` counts the rows
+/// written.
+///
+/// # Safety
+/// As [`phaserl_act_many`].
+#[allow(clippy::too_many_arguments)]
+unsafe fn act_many(
+    p: *const phaserl_policy,
+    (scratch, scratch_len): (*mut f32, usize),
+    (obs, obs_len): (*const f32, usize),
+    (phases, rows): (*const f32, usize),
+    (outputs, outputs_len): (*mut f32, usize),
+    action_index: *mut u32,
+    (action, action_len): (*mut f32, usize),
+    done: &mut usize,
+) -> phaserl_status {
+    // SAFETY: forwarded.
+    let Some(h) = (unsafe { handle(p) }) else {
+        return PHASERL_NULL_ARGUMENT;
+    };
+    if scratch.is_null() || obs.is_null() || (phases.is_null() && rows > 0) {
+        return PHASERL_NULL_ARGUMENT;
+    }
+    if h.policy.state_len() > 0 {
+        return PHASERL_RECURRENT;
+    }
+    // Every buffer is checked before the first row runs.
+    let n_out = h.policy.output_dim();
+    let Some(all_out) = rows.checked_mul(n_out) else {
+        return PHASERL_BUFFER_TOO_SMALL;
+    };
+    if !outputs.is_null() && outputs_len < all_out {
+        return PHASERL_BUFFER_TOO_SMALL;
+    }
+    if h.policy.head() == Head::Actor {
+        if action.is_null() {
+            return PHASERL_NULL_ARGUMENT;
+        }
+        if action_len < all_out {
+            return PHASERL_BUFFER_TOO_SMALL;
+        }
+    }
+    // SAFETY: valid for the lengths given, by contract.
+    let (scratch, obs, phases) = unsafe {
+        (
+            core::slice::from_raw_parts_mut(scratch, scratch_len),
+            core::slice::from_raw_parts(obs, obs_len),
+            if rows == 0 {
+                &[][..]
+            } else {
+                core::slice::from_raw_parts(phases, rows)
+            },
+        )
+    };
+    let result = h.policy.act_many(scratch, obs, phases, |r, d| {
+        if !outputs.is_null() {
+            // SAFETY: `outputs` holds `rows * n_out` floats (checked above), `r < rows`.
+            unsafe {
+                core::ptr::copy_nonoverlapping(d.outputs.as_ptr(), outputs.add(r * n_out), n_out)
+            };
+        }
+        match d.action {
+            Action::Discrete(i) => {
+                if !action_index.is_null() {
+                    // SAFETY: `action_index` holds `rows` values by contract, `r < rows`.
+                    unsafe { action_index.add(r).write(i as u32) };
+                }
+            }
+            Action::Continuous(values) => {
+                // SAFETY: `action` holds `rows * n_out` floats (checked above), `r < rows`.
+                unsafe {
+                    core::ptr::copy_nonoverlapping(values.as_ptr(), action.add(r * n_out), n_out)
+                };
+            }
+        }
+        *done = r + 1;
+    });
+    match result {
+        Ok(()) => PHASERL_OK,
+        Err(e) => status_of(e),
+    }
+}
+
+/// See `phaserl.h`.
+///
+/// # Safety
+/// `p` is NULL or a live handle.
+#[unsafe(no_mangle)]
 pub unsafe extern "C" fn phaserl_reset(p: *mut phaserl_policy) -> phaserl_status {
     // SAFETY: by contract `p` is NULL or a live handle used by this caller only.
     let Some(h) = (unsafe { p.cast::<Handle>().as_mut() }) else {
@@ -431,7 +570,7 @@ pub unsafe extern "C" fn phaserl_replay(
 }
 
 /// Every status with its name, for `phaserl_status_name`.
-const NAMES: [(phaserl_status, &[u8]); 18] = [
+const NAMES: [(phaserl_status, &[u8]); 19] = [
     (PHASERL_OK, b"PHASERL_OK\0"),
     (PHASERL_NULL_ARGUMENT, b"PHASERL_NULL_ARGUMENT\0"),
     (PHASERL_MEMORY_TOO_SMALL, b"PHASERL_MEMORY_TOO_SMALL\0"),
@@ -452,6 +591,7 @@ const NAMES: [(phaserl_status, &[u8]); 18] = [
     (PHASERL_LOG_OTHER_POLICY, b"PHASERL_LOG_OTHER_POLICY\0"),
     (PHASERL_REPLAY_MISMATCH, b"PHASERL_REPLAY_MISMATCH\0"),
     (PHASERL_NO_ESTIMATOR, b"PHASERL_NO_ESTIMATOR\0"),
+    (PHASERL_RECURRENT, b"PHASERL_RECURRENT\0"),
     (PHASERL_OTHER, b"PHASERL_OTHER\0"),
 ];
 

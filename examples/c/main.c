@@ -26,6 +26,11 @@ static uint8_t policy_bytes[MAX_FILE];
 static uint8_t log_bytes[MAX_FILE];
 /* The runtime's RAM: the handle, two activation buffers and the recurrent state. */
 static uint8_t memory[1 << 16];
+/* The steps again, for phaserl_act_many: inputs, and what phaserl_act gave. */
+static float all_obs[STEPS * 64], all_phase[STEPS], all_out[STEPS * 64], all_action[STEPS * 64];
+static uint32_t all_index[STEPS];
+static float batch_out[STEPS * 64], batch_action[STEPS * 64], scratch[1 << 15];
+static uint32_t batch_index[STEPS];
 
 /* Reads the whole file into buf; 0 on success, 1 (after saying why) when it cannot be read
  * or does not fit. */
@@ -94,6 +99,11 @@ int main(int argc, char **argv) {
         }
         s = phaserl_act(p, obs, n_obs, phase, out, n_out, &index, action, n_out);
         if (s != PHASERL_OK) return fail("act", s);
+        memcpy(all_obs + t * n_obs, obs, n_obs * sizeof(float));
+        memcpy(all_out + t * n_out, out, n_out * sizeof(float));
+        memcpy(all_action + t * n_out, action, n_out * sizeof(float));
+        all_phase[t] = phase;
+        all_index[t] = index;
         if (phaserl_is_discrete(p)) {
             printf("%u", index);
         } else {
@@ -110,6 +120,32 @@ int main(int argc, char **argv) {
         }
         printf("\n");
     }
+    /* The same steps in one batch: a feed-forward policy gives every row phaserl_act's bits. */
+    size_t n_scratch = phaserl_batch_scratch_len(p), done = 0;
+    if (n_scratch > sizeof scratch / sizeof scratch[0]) return fail("scratch", PHASERL_BUFFER_TOO_SMALL);
+    s = phaserl_act_many(p, scratch, n_scratch, all_obs, STEPS * n_obs, all_phase, STEPS, batch_out,
+                         STEPS * n_out, batch_index, batch_action, STEPS * n_out, &done);
+    if (s == PHASERL_OK) {
+        int equal = 0;
+        for (int t = 0; t < STEPS; t++) {
+            int same = memcmp(batch_out + t * n_out, all_out + t * n_out, n_out * sizeof(float)) == 0;
+            same &= phaserl_is_discrete(p) ? batch_index[t] == all_index[t]
+                                           : memcmp(batch_action + t * n_out, all_action + t * n_out,
+                                                    n_out * sizeof(float)) == 0;
+            equal += same;
+        }
+        printf("act_many: %d of %d rows equal\n", equal, STEPS);
+        if (equal != STEPS) return 1;
+    } else {
+        printf("act_many: %s\n", phaserl_status_name(s));
+    }
+    s = phaserl_act_many(p, scratch, n_scratch, all_obs, STEPS * n_obs, all_phase, STEPS, batch_out,
+                         STEPS * n_out - 1, batch_index, batch_action, STEPS * n_out, &done);
+    printf("act_many, short outputs: %s after %zu rows\n", phaserl_status_name(s), done);
+    all_obs[20 * n_obs] = 0.0f / 0.0f;
+    s = phaserl_act_many(p, scratch, n_scratch, all_obs, STEPS * n_obs, all_phase, STEPS, batch_out,
+                         STEPS * n_out, batch_index, batch_action, STEPS * n_out, &done);
+    printf("act_many, nan in row 20: %s after %zu rows\n", phaserl_status_name(s), done);
     printf("short output buffer: %s\n", phaserl_status_name(refused));
     if (phaserl_reset(p) != PHASERL_OK) return fail("reset", PHASERL_OTHER);
     /* Bad input gives a status, never a crash. */

@@ -114,6 +114,23 @@ fn the_c_example_acts_like_rust_and_names_every_failure() {
         let bytes = std::fs::read(&policy).unwrap();
         let expected = rust_lines(&bytes);
         assert_eq!(lines[1..41], expected[..], "{name}: C and Rust differ");
+        // The batch: every row phaserl_act's bits; buffers refused before any row, a bad row
+        // after the rows before it. A recurrent policy is refused by name.
+        let batch = if name.starts_with("drqn") {
+            [
+                "act_many: PHASERL_RECURRENT".to_string(),
+                "act_many, short outputs: PHASERL_RECURRENT after 0 rows".into(),
+                "act_many, nan in row 20: PHASERL_RECURRENT after 0 rows".into(),
+            ]
+        } else {
+            [
+                "act_many: 40 of 40 rows equal".to_string(),
+                "act_many, short outputs: PHASERL_BUFFER_TOO_SMALL after 0 rows".into(),
+                "act_many, nan in row 20: PHASERL_NON_FINITE_OBSERVATION after 20 rows".into(),
+            ]
+        };
+        assert_eq!(lines[41..44], batch, "{name}");
+        let lines = [&lines[..41], &lines[44..]].concat();
         assert_eq!(
             lines[41..45],
             [
