@@ -1,7 +1,8 @@
 #!/bin/sh
 # Integer execution (format version 5) against f32 and against CMSIS-NN (results/integer.md).
 # For each trained policy: an integer export calibrated on 10 greedy episodes of the f32 policy
-# (seed 2026), and for the phase actors a 16-sample nearest table in integers too; then
+# (seed 2026; since 2026-12-18 its weights rounded by GPTQ and its biases corrected, the
+# exporter's defaults), and for the phase actors a 16-sample nearest table in integers too; then
 #  - accuracy: `phaserl bench --what quantization --with` over 10 logged greedy episodes of the
 #    f32 policy (seed 777), and the evaluation return of each over 100 episodes (MuJoCo) or
 #    1000 (grid worlds), seed 54321 for all (and 12345 and 999 for the phase actors);
