@@ -147,7 +147,9 @@ impl<'a> Policy<'a> {
     }
 
     /// The network's outputs `y` as a decision: the greedy action, or the actor's outputs
-    /// mapped onto the bounds (written into `spare`).
+    /// mapped onto the bounds (written into `spare`). Always inlined: called out of line, it
+    /// cost the Freeway DQN's integer action 1,560 instructions (10%) on the Cortex-M4F.
+    #[inline(always)]
     fn decision<'w>(&self, y: &'w [f32], spare: &'w mut [f32]) -> Result<Decision<'w>> {
         match self.head {
             Head::QValues => Ok(Decision {
