@@ -261,6 +261,33 @@ unsafe fn buffers<'h>(h: &Handle) -> (SliceWorkspace<'h>, &'h mut [f32]) {
     (SliceWorkspace::new(ws), state)
 }
 
+/// Whether the caller's buffers hold `rows` decisions: `outputs` (if not NULL) `rows` times the
+/// output width, and an actor's `action` (required) as much.
+fn fits(
+    h: &Handle,
+    outputs: *mut f32,
+    outputs_len: usize,
+    action: *mut f32,
+    action_len: usize,
+    rows: usize,
+) -> Result<(), phaserl_status> {
+    let need = rows
+        .checked_mul(h.policy.output_dim())
+        .ok_or(PHASERL_BUFFER_TOO_SMALL)?;
+    if !outputs.is_null() && outputs_len < need {
+        return Err(PHASERL_BUFFER_TOO_SMALL);
+    }
+    if h.policy.head() == Head::Actor {
+        if action.is_null() {
+            return Err(PHASERL_NULL_ARGUMENT);
+        }
+        if action_len < need {
+            return Err(PHASERL_BUFFER_TOO_SMALL);
+        }
+    }
+    Ok(())
+}
+
 /// See `phaserl.h`.
 ///
 /// # Safety
@@ -287,17 +314,8 @@ pub unsafe extern "C" fn phaserl_act(
     }
     // Every check that does not need the step comes first: a refused call leaves a recurrent
     // policy's state where it was.
-    let n_out = h.policy.output_dim();
-    if !outputs.is_null() && outputs_len < n_out {
-        return PHASERL_BUFFER_TOO_SMALL;
-    }
-    if h.policy.head() == Head::Actor {
-        if action.is_null() {
-            return PHASERL_NULL_ARGUMENT;
-        }
-        if action_len < n_out {
-            return PHASERL_BUFFER_TOO_SMALL;
-        }
+    if let Err(status) = fits(h, outputs, outputs_len, action, action_len, 1) {
+        return status;
     }
     // SAFETY: `obs` is valid for `obs_len` floats by contract.
     let obs = unsafe { core::slice::from_raw_parts(obs, obs_len) };
@@ -419,21 +437,10 @@ unsafe fn act_many(
         return PHASERL_RECURRENT;
     }
     // Every buffer is checked before the first row runs.
+    if let Err(status) = fits(h, outputs, outputs_len, action, action_len, rows) {
+        return status;
+    }
     let n_out = h.policy.output_dim();
-    let Some(all_out) = rows.checked_mul(n_out) else {
-        return PHASERL_BUFFER_TOO_SMALL;
-    };
-    if !outputs.is_null() && outputs_len < all_out {
-        return PHASERL_BUFFER_TOO_SMALL;
-    }
-    if h.policy.head() == Head::Actor {
-        if action.is_null() {
-            return PHASERL_NULL_ARGUMENT;
-        }
-        if action_len < all_out {
-            return PHASERL_BUFFER_TOO_SMALL;
-        }
-    }
     // SAFETY: valid for the lengths given, by contract.
     let (scratch, obs, phases) = unsafe {
         (
