@@ -595,10 +595,12 @@ fn encode_stored(
     Ok(needed)
 }
 
-/// The shared scale of output `o` over every weight set: `max |w| / 127` over the rows of `o`
-/// in all `sets` sets. Rows of zeros take the layer's largest scale (1 for a layer of zeros),
-/// so that their biases stay representable.
-fn output_scale(weights: &[f32], sets: usize, outputs: usize, o: usize) -> f32 {
+/// The shared scale of output `o` of an integer layer over every weight set: `max |w| / 127`
+/// over the rows of `o` in all `sets` sets (`weights` holds every set's rows, one set after
+/// another, `outputs` rows a set). Rows of zeros take the layer's largest scale (1 for a layer
+/// of zeros), so that their biases stay representable. What [`encode_integer`] stores; public
+/// so that an exporter that picks the int8 values itself picks them on the same steps.
+pub fn output_scale(weights: &[f32], sets: usize, outputs: usize, o: usize) -> f32 {
     let row_len = weights.len() / (sets * outputs).max(1);
     let largest = (0..sets)
         .filter_map(|s| weights.get((s * outputs + o) * row_len..(s * outputs + o + 1) * row_len))

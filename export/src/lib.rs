@@ -14,7 +14,7 @@ mod view;
 pub use error::{Error, Result};
 pub use file::{
     PolicyFile, encode, encode_integer, encode_with, encoded_len, encoded_len_integer,
-    encoded_len_with,
+    encoded_len_with, output_scale,
 };
 #[cfg(feature = "std")]
 #[cfg_attr(docsrs, doc(cfg(feature = "std")))]

@@ -155,8 +155,9 @@ fn inverse_factor(h: Mat<f64>) -> Result<Mat<f64>> {
 /// layer's outputs over the calibration inputs, `(Q - W) H (Q - W)^T`, rather than each
 /// weight's own.
 ///
-/// The steps are the writer's: `s[o] = max |w| / 127` over output `o`'s rows in every set, so
-/// the file the writer makes of the result holds exactly these steps. A row group whose
+/// The steps are the writer's ([`phaserl_export::output_scale`]: `max |w| / 127` over output
+/// `o`'s rows in every set), so the file the writer makes of the result holds exactly these
+/// steps. A row group whose
 /// largest weight the feedback moved off `+-127` gets it back, so that the writer finds the
 /// same `s[o]`. Every weight set of a phase layer is rounded alike, against the inputs of all
 /// phases.
@@ -168,7 +169,8 @@ pub fn gptq(bytes: &[u8], mode: &IntegerMode, cal: &Calibration) -> Result<Vec<u
         let u = inverse_factor(hessian(layer.inputs, n))?;
         let rows = layer.arrays.bias.len();
         // Every weight set's rows, one set after another.
-        let outputs = rows / file.header().variant.control_points().max(1);
+        let sets = file.header().variant.control_points().max(1);
+        let outputs = rows / sets;
         let weights = &mut values[layer.arrays.weights.clone()];
         for o in 0..outputs {
             // The rows of output `o` in every set, and their common step.
@@ -184,7 +186,7 @@ pub fn gptq(bytes: &[u8], mode: &IntegerMode, cal: &Calibration) -> Result<Vec<u
             if largest == 0.0 {
                 continue;
             }
-            let step = f64::from(largest) / 127.0;
+            let step = f64::from(phaserl_export::output_scale(weights, sets, outputs, o));
             let mut top = 0.0f64;
             for &r in &group {
                 let row = &mut weights[r * n..(r + 1) * n];
