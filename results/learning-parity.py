@@ -58,13 +58,26 @@ def main(fujimoto_dir):
             last = np.mean([np.mean([c[s] for s in sorted(c)[-LAST:]]) for c in runs.values()])
             print(f"| **{name}, mean of {len(runs)}** | " + " | ".join(fmt(v) for v in at) + f" | {fmt(last)} | |")
             rows[name] = [c[STEPS[-1]] for c in runs.values()]
+    # The first evaluation at 1,000 or more, in steps (index k is step 5000 k; None: never
+    # within 200k).
+    firsts = []
+    for c in fuj:
+        hit = [k for k in range(1, STEPS[-1] // 5000 + 1) if c[k] >= 1000.0]
+        firsts.append(5000 * hit[0] if hit else None)
+    reached = sorted(f for f in firsts if f is not None)
     for label, f in [("mean", np.mean), ("median", np.median)]:
         at = [f([c[s // 5000] for c in fuj]) for s in STEPS]
         last = f([np.mean(c[32:41:2]) for c in fuj])  # steps 160k, 170k, ..., 200k
-        print(f"| Fujimoto et al. (Hopper-v1), {label} of 10 | " + " | ".join(fmt(v) for v in at) + f" | {fmt(last)} | |")
+        first = ""
+        if label == "median" and len(reached) == len(fuj):
+            first = f"{np.median(reached) / 1000:.1f}k"
+        print(f"| Fujimoto et al. (Hopper-v1), {label} of 10 | " + " | ".join(fmt(v) for v in at) + f" | {fmt(last)} | {first} |")
     lo = [min(c[s // 5000] for c in fuj) for s in STEPS]
     hi = [max(c[s // 5000] for c in fuj) for s in STEPS]
-    print("| Fujimoto et al., range of 10 | " + " | ".join(f"{a:.0f} to {b:.0f}" for a, b in zip(lo, hi)) + " | | |")
+    span = f"{reached[0] // 1000}k to {reached[-1] // 1000}k" if reached else "never"
+    if len(reached) < len(fuj):
+        span += f" ({len(fuj) - len(reached)} never)"
+    print("| Fujimoto et al., range of 10 | " + " | ".join(f"{a:.0f} to {b:.0f}" for a, b in zip(lo, hi)) + f" | | {span} |")
     if len(rows) == 2:
         a, b = rows["SB3 TD3"], rows["phaserl TD3-NP (L)"]
         wins = sum((x > y) + 0.5 * (x == y) for x in a for y in b)
