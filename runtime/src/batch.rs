@@ -23,7 +23,7 @@
 
 use phaserl_export::{Activation, WeightEncoding};
 
-use crate::layers::{DenseWeights, Stored, affine, le, mix2, mix4, output};
+use crate::layers::{DenseWeights, Stored, activate, affine, le, mix2, mix4};
 use crate::network::{Layer, Network, Observation};
 use crate::phase::ControlPoints;
 use crate::{Error, Result};
@@ -318,11 +318,27 @@ fn pre_activations<const O: usize, S: Stored, V: Vector>(
     Some(z)
 }
 
-/// Every lane's output from its pre-activation `z` ([`output`] lane by lane).
+/// Every lane's output from its pre-activation `z`: `layers::output` lane by lane, as two
+/// loops (the finiteness check, then the activation with its kind fixed), so that the compiler
+/// turns the cheap activations into vector operations. No closures here (see [`sums`]).
 #[inline(always)]
 fn finish(act: Activation, z: &Lanes, y: &mut Lanes, finite: &mut bool) {
-    for (y, &z) in y.iter_mut().zip(z) {
-        *y = output(act, z, finite);
+    let mut all = true;
+    for &z in z {
+        all &= z.is_finite();
+    }
+    *finite &= all;
+    match act {
+        Activation::Relu => {
+            for (y, &z) in y.iter_mut().zip(z) {
+                *y = activate(Activation::Relu, z);
+            }
+        }
+        _ => {
+            for (y, &z) in y.iter_mut().zip(z) {
+                *y = activate(act, z);
+            }
+        }
     }
 }
 
