@@ -157,10 +157,9 @@ fn inverse_factor(h: Mat<f64>) -> Result<Mat<f64>> {
 ///
 /// The steps are the writer's ([`phaserl_export::output_scale`]: `max |w| / 127` over output
 /// `o`'s rows in every set), so the file the writer makes of the result holds exactly these
-/// steps. A row group whose
-/// largest weight the feedback moved off `+-127` gets it back, so that the writer finds the
-/// same `s[o]`. Every weight set of a phase layer is rounded alike, against the inputs of all
-/// phases.
+/// steps. A row group whose largest weight the feedback moved off `+-127` gets it back, so
+/// that the writer finds the same `s[o]`. Every weight set of a phase layer is rounded alike,
+/// against the inputs of all phases.
 pub fn gptq(bytes: &[u8], mode: &IntegerMode, cal: &Calibration) -> Result<Vec<u8>> {
     let file = PolicyFile::parse(bytes)?;
     let mut values: Vec<f32> = file.values().collect();
