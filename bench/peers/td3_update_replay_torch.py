@@ -45,6 +45,34 @@ def read(path, count=None):
     return torch.from_numpy(a.copy())
 
 
+def update_inputs(folder, man, u):
+    """Update `u`'s batch (obs, actions, rewards, next obs, done) and its clipped target noise."""
+    obs, act, n = man["obs"], man["act"], man["batch"]
+    b = read(os.path.join(folder, f"batch_{u}.f32"), n * (2 * obs + act + 2))
+    o, b = b[: n * obs].view(n, obs), b[n * obs :]
+    acts, b = b[: n * act].view(n, act), b[n * act :]
+    r, b = b[:n], b[n:]
+    o2, d = b[: n * obs].view(n, obs), b[n * obs :]
+    noise = read(os.path.join(folder, f"noise_{u}.f32"), n * act).view(n, act)
+    return o, acts, r, o2, d, noise
+
+
+def parameters(folder, man):
+    """Every parameter set after each update (index 0: the start), split by network."""
+    names = [s["name"] for s in man["parameter_sets"]]
+    lens = [s["len"] for s in man["parameter_sets"]]
+
+    def split(flat):
+        out, at = {}, 0
+        for name, ln in zip(names, lens):
+            out[name] = flat[at : at + ln].clone()
+            at += ln
+        return out
+
+    return [split(read(os.path.join(folder, f"params_{u}.f32"), sum(lens)))
+            for u in range(man["updates"] + 1)]
+
+
 class Net:
     """A plain MLP whose flat parameters are phaserl's layout: per layer W[out][in], then b."""
 
@@ -119,16 +147,7 @@ def main():
     critic = Net([obs + act, h0, h1, 1], ["relu", "relu", "linear"])
     assert [actor.param_len(), critic.param_len()] == lens[:2]
 
-    def split(flat):
-        out, at = {}, 0
-        for name, ln in zip(names, lens):
-            out[name] = flat[at : at + ln].clone()
-            at += ln
-        return out
-
-    total = sum(lens)
-    ours = [split(read(os.path.join(a.dir, f"params_{u}.f32"), total))
-            for u in range(man["updates"] + 1)]
+    ours = parameters(a.dir, man)
     moments = read(os.path.join(a.dir, "moments_0.f32"))
     opts, at = {}, 0
     for s in sets:
@@ -148,12 +167,7 @@ def main():
     for u in range(1, man["updates"] + 1):
         if a.from_ours:
             p = {k: v.clone() for k, v in ours[u - 1].items()}
-        b = read(os.path.join(a.dir, f"batch_{u}.f32"), n * (2 * obs + act + 2))
-        o, b = b[: n * obs].view(n, obs), b[n * obs :]
-        acts, b = b[: n * act].view(n, act), b[n * act :]
-        r, b = b[:n], b[n:]
-        o2, d = b[: n * obs].view(n, obs), b[n * obs :]
-        noise = read(os.path.join(a.dir, f"noise_{u}.f32"), n * act).view(n, act)
+        o, acts, r, o2, d, noise = update_inputs(a.dir, man, u)
         with torch.no_grad():
             a2 = torch.clamp(actor.forward(p["actor_target"], o2) + noise, -1.0, 1.0)
             q1t = critic.forward(p["critic0_target.head"], torch.cat([o2, a2], 1))[:, 0]
