@@ -32,7 +32,7 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_td3 import td3
-from td3_update_replay_torch import parameters, read, update_inputs
+from td3_update_replay_torch import parameters, read, update_inputs, verdict
 
 torch.set_num_threads(1)
 
@@ -149,13 +149,8 @@ def main():
             row.append(f"{rel:20.2e}")
         print(f"{u:6d}  {str(moved):>11}  " + "  ".join(row))
     print("columns: max |SB3 - phaserl| / max |phaserl parameter|")
-    print("largest relative difference per network over all updates: "
-          + ", ".join(f"{k} {w:.2e}" for k, w in worst.items()))
-    bad = {k: w for k, w in worst.items() if not w <= a.tolerance}
-    if bad:
-        sys.exit(f"FAIL: above the tolerance {a.tolerance:g}: {bad}")
-    print(f"PASS: SB3's train() stays within {a.tolerance:g} of phaserl's parameters "
-          f"after every one of {man['updates']} updates")
+    verdict(worst, a.tolerance, f"SB3's train() stays within {a.tolerance:g} of phaserl's "
+            f"parameters after every one of {man['updates']} updates")
 
 
 if __name__ == "__main__":

@@ -73,6 +73,16 @@ def parameters(folder, man):
             for u in range(man["updates"] + 1)]
 
 
+def verdict(worst, tolerance, passed):
+    """Prints each network's largest relative difference; exits 1 if one is above `tolerance`."""
+    print("largest relative difference per network over all updates: "
+          + ", ".join(f"{k} {w:.2e}" for k, w in worst.items()))
+    bad = {k: w for k, w in worst.items() if not w <= tolerance}
+    if bad:
+        sys.exit(f"FAIL: above the tolerance {tolerance:g}: {bad}")
+    print(f"PASS: {passed}")
+
+
 class Net:
     """A plain MLP whose flat parameters are phaserl's layout: per layer W[out][in], then b."""
 
@@ -203,13 +213,8 @@ def main():
         print(f"{u:6d}  {str(actor_due):>9}  " + "  ".join(f"{c:>20}" for c in row))
     print("columns: max |torch - phaserl| / max |phaserl parameter| / (max |difference| / "
           "max |change this update|)")
-    bad = {k: w for k, w in worst.items() if not w <= a.tolerance}
-    print("largest relative difference per network over all updates: "
-          + ", ".join(f"{k} {w:.2e}" for k, w in worst.items()))
-    if bad:
-        sys.exit(f"FAIL: above the tolerance {a.tolerance:g}: {bad}")
-    print(f"PASS: every network within {a.tolerance:g} of its largest parameter after every "
-          f"update ({'from phaserl state each update' if a.from_ours else 'chained'})")
+    verdict(worst, a.tolerance, f"every network within {a.tolerance:g} of its largest parameter "
+            f"after every update ({'from phaserl state each update' if a.from_ours else 'chained'})")
 
 
 if __name__ == "__main__":
