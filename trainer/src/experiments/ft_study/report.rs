@@ -208,7 +208,10 @@ pub fn markdown(dir: &Path, runs: &[Planned], results: &Path, header: &str) -> R
          the last {LAST_EVALS} evaluations during training (10 episodes every 10,000 steps), \
          for a branch all after its start at {LONG_STEPS} steps. Intervals: 95% percentile \
          bootstrap over seeds ({RESAMPLES} resamples, seed {BOOTSTRAP_SEED}); with 3 seeds, \
-         coarse.\n",
+         coarse. **X - Y per seed** pairs the runs of one seed (a branch and its control share \
+         their parent); **P(X > Y)** is over every pair of a run of X and a run of Y, the \
+         same seed's or not (ties count half), so while an arm is unfinished it also counts \
+         the other arm's seeds that have no partner yet.\n",
         read.len()
     );
     let _ = writeln!(
