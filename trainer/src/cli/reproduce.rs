@@ -48,6 +48,8 @@ pub(super) struct ReproduceArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Folder for TABLE.md and the curve PNGs (default results, or the runs folder with --quick).
+    /// ft-study also keeps each finished run's small outputs in its ft-study/ folder, and counts
+    /// a run found there as finished.
     #[arg(long)]
     results: Option<PathBuf>,
     /// Worker threads (default: every core).
@@ -422,15 +424,32 @@ fn reproduce_ft_study(a: ReproduceArgs) -> Result<()> {
         return print_staged_plan("ft-study", &header, &stages, a.stage);
     }
     let start = std::time::Instant::now();
-    let done_before = done_count(&dir, runs.iter().map(|p| p.folder.as_path()));
+    let results = results_dir(&a, &dir)?;
+    // Running, the report reads the archive, which holds every finished run even where this
+    // machine's run folders are newer than the study.
+    let archive = results.join("ft-study");
+    let read_from = if a.collect.is_some() { &dir } else { &archive };
+    let done_before = runs
+        .iter()
+        .filter(|p| {
+            crate::experiments::finished(&dir, &p.folder) || ft_study::archive::has(&archive, p)
+        })
+        .count();
     if a.collect.is_none() {
         let bar = runs_bar(runs.len(), done_before)?;
-        ft_study::execute_all(&exe, &dir, &runs, workers(&a), |_| bar.inc(1))?;
+        ft_study::execute_all(
+            &exe,
+            &dir,
+            &archive,
+            &runs,
+            workers(&a),
+            format_date,
+            |_| bar.inc(1),
+        )?;
         bar.finish();
     }
-    let results = results_dir(&a, &dir)?;
-    let header = format!("Made by {}.", made_by(&a, &dir, start, done_before));
-    let md = ft_study::markdown(&dir, &runs, &results, &header)?;
+    let header = format!("Made by {}.", made_by(&a, read_from, start, done_before));
+    let md = ft_study::markdown(read_from, &runs, &results, &header)?;
     let path = results.join("ft-study.md");
     policy_file::write_atomic(&path, md.as_bytes())?;
     out!("{md}");

@@ -401,3 +401,120 @@ fn ft_study_plan_is_staged_and_each_stage_2_line_reads_a_stage_1_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A stand-in for `phaserl` in the study's plan lines: `train ... --out F` writes a run's files
+/// from F's last three path parts, `eval P ... --out J` an `eval.json`; each call is logged
+/// beside the script as "train|eval BODY/ARM/SEED".
+const FAKE_PHASERL: &str = r#"#!/bin/sh
+out=""; prev=""
+for a in "$@"; do [ "$prev" = "--out" ] && out=$a; prev=$a; done
+run=$(echo "${out%/eval.json}" | awk -F/ '{print $(NF-2)"/"$(NF-1)"/"$NF}')
+echo "$1 $run" >> "$(dirname "$0")/calls"
+case $1 in
+  train) mkdir -p "$out"; for f in config.toml log.csv eval.csv; do echo "$run" > "$out/$f"; done ;;
+  eval) echo '{"policy":"p","env":"e","episodes":100,"mean_steps":9.0,"steps_ci95":0.0,"mean_return":2.5,"return_ci95":0.0}' > "$out" ;;
+esac
+"#;
+
+#[test]
+fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remaining_run_reads() {
+    use phaserl_trainer::experiments::ft_study::{self, archive};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let root = tmp("ft-archive");
+    std::fs::create_dir_all(&root).unwrap();
+    let exe = root.join("phaserl");
+    std::fs::write(&exe, FAKE_PHASERL).unwrap();
+    let status = Command::new("chmod").arg("+x").arg(&exe).status().unwrap();
+    assert!(status.success());
+    let calls = || -> Vec<String> {
+        let text = std::fs::read_to_string(root.join("calls")).unwrap_or_default();
+        let mut v: Vec<String> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("train "))
+            .map(str::to_owned)
+            .collect();
+        v.sort();
+        let _ = std::fs::remove_file(root.join("calls"));
+        v
+    };
+    let plan = ft_study::plan();
+    let kept = root.join("results");
+    let study = |machine: &str| {
+        let done = AtomicUsize::new(0);
+        let r = ft_study::execute_all(
+            &exe.display().to_string(),
+            &root.join(machine),
+            &kept,
+            &plan,
+            2,
+            || "2026-12-18".into(),
+            |_| {
+                done.fetch_add(1, Ordering::Relaxed);
+            },
+        );
+        (r, done.into_inner())
+    };
+    let (r, done) = study("first");
+    r.unwrap();
+    assert_eq!((done, calls().len()), (50, 50));
+    let index = std::fs::read_to_string(kept.join("README.md")).unwrap();
+    assert_eq!(index.lines().count(), 52, "{index}");
+    assert!(index.contains("| `hopper-v5/td3-np-1m/seed2` | 2026-12-18 | 2.5 | 9.0 |\n"));
+    for p in &plan {
+        assert!(archive::has(&kept, p), "{}", p.folder.display());
+        for name in archive::KEPT {
+            assert!(kept.join(&p.folder).join(name).exists());
+        }
+    }
+
+    // A new machine: nothing in its run folders, the archive short of a branch and an
+    // actor-only run. It trains those and the two stage-1 runs they read, nothing else.
+    for lost in [
+        "hopper-v5/branch-np-lr1/seed2",
+        "hopper-v5/td3-phase-actor-only/seed3",
+    ] {
+        std::fs::remove_dir_all(kept.join(lost)).unwrap();
+    }
+    let (r, done) = study("second");
+    r.unwrap();
+    assert_eq!(done, 2, "only the two lost runs are new");
+    assert_eq!(
+        calls(),
+        [
+            "hopper-v5/branch-np-lr1/seed2",
+            "hopper-v5/td3-np-1m/seed2",
+            "hopper-v5/td3-np-l/seed3",
+            "hopper-v5/td3-phase-actor-only/seed3",
+        ]
+    );
+    let index = std::fs::read_to_string(kept.join("README.md")).unwrap();
+    assert_eq!(
+        index.lines().count(),
+        52,
+        "a row per run, none twice: {index}"
+    );
+
+    // Run again where nothing is missing, it trains nothing.
+    let (r, done) = study("second");
+    r.unwrap();
+    assert_eq!((done, calls().len()), (0, 0));
+
+    // A stage-1 run trained again that does not reproduce its archived log stops the study.
+    std::fs::write(kept.join("hopper-v5/td3-np-1m/seed2/log.csv"), "other\n").unwrap();
+    std::fs::remove_dir_all(kept.join("hopper-v5/branch-np-lr1/seed2")).unwrap();
+    let (r, _) = study("third");
+    let e = r.unwrap_err().to_string();
+    assert!(
+        e.contains("td3-np-1m/seed2") && e.contains("log.csv differs"),
+        "{e}"
+    );
+    assert!(
+        !archive::has(
+            &kept,
+            plan.iter()
+                .find(|p| p.folder.ends_with("branch-np-lr1/seed2"))
+                .unwrap()
+        ),
+        "the branch of a parent that differs is not archived"
+    );
+}

@@ -20,8 +20,12 @@
 //! Every run is one `phaserl` command line, so the plan (`--plan`) runs on any engine and this
 //! module runs it here the same way, `workers` lines at a time, stage by stage: a line whose
 //! `eval.json` exists does nothing and an interrupted one resumes from its checkpoint, so the
-//! same command finishes an interrupted study. `report` reads the finished runs back.
+//! same command finishes an interrupted study. Each finished run's small outputs go to the
+//! [`archive`] (`results/ft-study`), which lets the study resume on a new machine too: only
+//! the stage-1 runs that a remaining run reads are trained again. `report` reads the finished
+//! runs back.
 
+pub mod archive;
 mod report;
 
 pub use report::markdown;
@@ -162,6 +166,18 @@ impl Arm {
             }
         };
         steps as f64 / locomotion_table::steps_per_second(Learner::Td3, variant)
+    }
+
+    /// The stage-1 arm whose run of the same body and seed this one reads: a branch its
+    /// parent's last checkpoint, a phase run with Table 3's thresholds its TD3-NP (L) policy.
+    pub fn reads(self) -> Option<Arm> {
+        match self {
+            Arm::Branch { .. } => Some(Arm::Parent),
+            Arm::ActorOnly | Arm::PhaseLong | Arm::Table3(TD3_PHASE_L) => {
+                Some(Arm::Table3(TD3_NP_L))
+            }
+            _ => None,
+        }
     }
 
     /// The stage it runs in: 1 needs nothing, 2 reads stage 1's runs.
@@ -383,23 +399,38 @@ pub fn plan_header(runs: &[Planned], workers: usize) -> String {
     out
 }
 
-/// Runs every line of `runs` whose `eval.json` is missing, `workers` at a time, stage 1's
-/// before stage 2's, each as `sh -c LINE` with its output in `dir/logs/`; `on_done` sees each
-/// run that finishes. A line that fails stops the handing out of new ones and is reported.
+/// Runs every line of `runs` that is neither finished in `dir` nor in `archive`, and every
+/// archived stage-1 run that one of those reads but `dir` lacks, `workers` at a time, stage 1's
+/// before stage 2's, each as `sh -c LINE` with its output in `dir/logs/`. Each run that
+/// finishes is [archived](archive::keep), dated by `today`; `on_done` sees each that was not
+/// archived before. A line that fails stops the handing out of new ones and is reported.
 pub fn execute_all(
     exe: &str,
     dir: &Path,
+    archive: &Path,
     runs: &[Planned],
     workers: usize,
+    today: impl Fn() -> String + Sync,
     on_done: impl Fn(&Planned) + Sync,
 ) -> Result<()> {
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).map_err(Error::io(&logs))?;
+    let here = |p: &Planned| super::finished(dir, &p.folder);
+    let remaining: Vec<&Planned> = runs
+        .iter()
+        .filter(|p| !here(p) && !archive::has(archive, p))
+        .collect();
+    let read_by_remaining = |s: &Planned| {
+        remaining
+            .iter()
+            .any(|p| p.arm.reads() == Some(s.arm) && (p.body, p.seed) == (s.body, s.seed))
+    };
     let todo: Vec<Planned> = runs
         .iter()
-        .filter(|p| !super::finished(dir, &p.folder))
+        .filter(|p| !here(p) && (!archive::has(archive, p) || read_by_remaining(p)))
         .cloned()
         .collect();
+    let archiving = std::sync::Mutex::new(());
     for stage in stages(&todo) {
         super::in_parallel(&stage, workers, |p| {
             let name = p.folder.display().to_string().replace('/', "_");
@@ -420,7 +451,13 @@ pub fn execute_all(
                     log_path.display()
                 )));
             }
-            on_done(p);
+            // One at a time: runs finishing together share the archive's index.
+            let _archiving = archiving.lock().unwrap_or_else(|e| e.into_inner());
+            let new = !archive::has(archive, p);
+            archive::keep(dir, archive, p, &today())?;
+            if new {
+                on_done(p);
+            }
             Ok(())
         })?;
     }
