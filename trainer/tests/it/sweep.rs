@@ -405,6 +405,7 @@ fn ft_study_plan_is_staged_and_each_stage_2_line_reads_a_stage_1_run() {
 /// A stand-in for `phaserl` in the study's plan lines: `train ... --out F` writes a run's files
 /// from F's last three path parts, `eval P ... --out J` an `eval.json`; each call is logged
 /// beside the script as "train|eval BODY/ARM/SEED".
+#[cfg(feature = "mujoco")]
 const FAKE_PHASERL: &str = r#"#!/bin/sh
 out=""; prev=""
 for a in "$@"; do [ "$prev" = "--out" ] && out=$a; prev=$a; done
@@ -416,6 +417,7 @@ case $1 in
 esac
 "#;
 
+#[cfg(feature = "mujoco")]
 #[test]
 fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remaining_run_reads() {
     use phaserl_trainer::experiments::ft_study::{self, archive};
