@@ -501,6 +501,20 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     r.unwrap();
     assert_eq!((done, calls().len()), (0, 0));
 
+    // A run finished in the run folders but missing from the archive (its `--plan` line run by
+    // hand) is archived, not trained.
+    let by_hand = "hopper-v5/td3-phase-actor-only/seed3";
+    std::fs::remove_dir_all(kept.join(by_hand)).unwrap();
+    let (r, done) = study("second");
+    r.unwrap();
+    assert_eq!((done, calls().len()), (1, 0));
+    for name in archive::KEPT {
+        assert_eq!(
+            std::fs::read(kept.join(by_hand).join(name)).unwrap(),
+            std::fs::read(root.join("second").join(by_hand).join(name)).unwrap()
+        );
+    }
+
     // A stage-1 run trained again that does not reproduce its archived log stops the study.
     std::fs::write(kept.join("hopper-v5/td3-np-1m/seed2/log.csv"), "other\n").unwrap();
     std::fs::remove_dir_all(kept.join("hopper-v5/branch-np-lr1/seed2")).unwrap();

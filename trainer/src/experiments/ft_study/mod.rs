@@ -402,8 +402,9 @@ pub fn plan_header(runs: &[Planned], workers: usize) -> String {
 /// Runs every line of `runs` that is neither finished in `dir` nor in `archive`, and every
 /// archived stage-1 run that one of those reads but `dir` lacks, `workers` at a time, stage 1's
 /// before stage 2's, each as `sh -c LINE` with its output in `dir/logs/`. Each run that
-/// finishes is [archived](archive::keep), dated by `today`; `on_done` sees each that was not
-/// archived before. A line that fails stops the handing out of new ones and is reported.
+/// finishes, and first each found finished in `dir` but missing from `archive`, is
+/// [archived](archive::keep), dated by `today`; `on_done` sees each that was not archived
+/// before. A line that fails stops the handing out of new ones and is reported.
 pub fn execute_all(
     exe: &str,
     dir: &Path,
@@ -416,6 +417,12 @@ pub fn execute_all(
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).map_err(Error::io(&logs))?;
     let here = |p: &Planned| super::finished(dir, &p.folder);
+    // A run finished here but not archived (its archiving was cut off, or its `--plan` line
+    // ran by hand) is archived before anything else.
+    for p in runs.iter().filter(|p| here(p) && !archive::has(archive, p)) {
+        archive::keep(dir, archive, p, &today())?;
+        on_done(p);
+    }
     let remaining: Vec<&Planned> = runs
         .iter()
         .filter(|p| !here(p) && !archive::has(archive, p))
