@@ -219,15 +219,20 @@ fn runs_bar(len: usize, done: usize) -> Result<indicatif::ProgressBar> {
 /// Where a table and its curves go (`--results`, else `results/`, or the runs folder with
 /// `--quick`), created.
 fn results_dir(a: &ReproduceArgs, dir: &std::path::Path) -> Result<PathBuf> {
-    let results = a.results.clone().unwrap_or_else(|| {
+    let results = results_path(a, dir);
+    std::fs::create_dir_all(&results).map_err(Error::io(&results))?;
+    Ok(results)
+}
+
+/// Where [`results_dir`] is, without making it.
+fn results_path(a: &ReproduceArgs, dir: &std::path::Path) -> PathBuf {
+    a.results.clone().unwrap_or_else(|| {
         if a.quick {
             dir.to_path_buf()
         } else {
             PathBuf::from("results")
         }
-    });
-    std::fs::create_dir_all(&results).map_err(Error::io(&results))?;
-    Ok(results)
+    })
 }
 
 /// A table's provenance: "`phaserl ARGS` on MACHINE (wall time), DATE; runs in `DIR`".
@@ -420,7 +425,8 @@ fn reproduce_ft_study(a: ReproduceArgs) -> Result<()> {
                 .map(|p| ft_study::command_line(&exe, &dir, p))
                 .collect()
         });
-        let header = ft_study::plan_header(&runs, workers(&a));
+        let todo = ft_study::to_train(&dir, &results_path(&a, &dir).join("ft-study"), &runs);
+        let header = ft_study::plan_header(&runs, workers(&a), &todo);
         return print_staged_plan("ft-study", &header, &stages, a.stage);
     }
     let start = std::time::Instant::now();

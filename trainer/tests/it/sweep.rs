@@ -333,6 +333,8 @@ fn ft_study_plan_is_staged_and_each_stage_2_line_reads_a_stage_1_run() {
         Command::new(exe)
             .args(["reproduce", "ft-study", "--plan", "--out"])
             .arg(&dir)
+            .arg("--results")
+            .arg(dir.join("results"))
             .args(extra)
             .output()
             .unwrap()
@@ -352,6 +354,13 @@ fn ft_study_plan_is_staged_and_each_stage_2_line_reads_a_stage_1_run() {
     );
     assert!(all.contains("# stage 1: 15 runs\n") && all.contains("# stage 2: 35 runs\n"));
     assert!(all.lines().next().unwrap().contains("core-hours"), "{all}");
+    assert!(
+        all.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("# left to train: 50 runs, "),
+        "nothing finished in an empty folder: {all}"
+    );
     for arm in [
         "TD3-NP (1M)",
         "(a) FT",
@@ -477,6 +486,17 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     ] {
         std::fs::remove_dir_all(kept.join(lost)).unwrap();
     }
+    let to_train: Vec<String> = ft_study::to_train(&root.join("second"), &kept, &plan)
+        .iter()
+        .map(|p| p.folder.display().to_string())
+        .collect();
+    assert_eq!(to_train.len(), 4, "{to_train:?}");
+    let header = ft_study::plan_header(
+        &plan,
+        2,
+        &ft_study::to_train(&root.join("second"), &kept, &plan),
+    );
+    assert!(header.contains("\n# left to train: 4 runs, "), "{header}");
     let (r, done) = study("second");
     r.unwrap();
     assert_eq!(done, 2, "only the two lost runs are new");
@@ -500,6 +520,7 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     let (r, done) = study("second");
     r.unwrap();
     assert_eq!((done, calls().len()), (0, 0));
+    assert!(ft_study::to_train(&root.join("second"), &kept, &plan).is_empty());
 
     // A run finished in the run folders but missing from the archive (its `--plan` line run by
     // hand) is archived, not trained.

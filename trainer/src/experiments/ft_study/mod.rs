@@ -349,19 +349,28 @@ pub fn command_line(exe: &str, dir: &Path, p: &Planned) -> String {
     )
 }
 
-/// `--plan`'s header: what each stage holds and costs, with `workers` runs at a time.
-pub fn plan_header(runs: &[Planned], workers: usize) -> String {
-    let workers = workers.max(1);
-    let slowdown = if workers > 1 { 1.2 } else { 1.0 };
+/// `--plan`'s header: what each stage holds and costs, with `workers` runs at a time, and what
+/// of it is left to train (`todo`, from [`to_train`]).
+pub fn plan_header(runs: &[Planned], workers: usize, todo: &[Planned]) -> String {
     let mut out = String::new();
     let total: f64 = runs.iter().map(|p| p.arm.seconds()).sum();
     let _ = writeln!(
         out,
-        "# reproduce ft-study: {} runs in 2 stages, about {:.1} h with {workers} at a time on \
-         this project's 2-core machine ({:.1} core-hours)",
+        "# reproduce ft-study: {} runs in 2 stages, about {:.1} h with {workers} at a time at \
+         the speeds of results/bench-ddpg.md's 2-core machine ({:.1} core-hours)",
         runs.len(),
-        total * slowdown / workers as f64 / 3600.0,
+        locomotion_table::wall_hours(total, workers),
         total / 3600.0
+    );
+    let left: f64 = todo.iter().map(|p| p.arm.seconds()).sum();
+    let _ = writeln!(
+        out,
+        "# left to train: {} runs, {:.1} core-hours, about {:.1} h (a run finished here or in \
+         the archive is done; a finished stage-1 run that a remaining one reads is trained \
+         again where its folder here is missing)",
+        todo.len(),
+        left / 3600.0,
+        locomotion_table::wall_hours(left, workers),
     );
     let _ = writeln!(
         out,
@@ -399,12 +408,29 @@ pub fn plan_header(runs: &[Planned], workers: usize) -> String {
     out
 }
 
-/// Runs every line of `runs` that is neither finished in `dir` nor in `archive`, and every
-/// archived stage-1 run that one of those reads but `dir` lacks, `workers` at a time, stage 1's
-/// before stage 2's, each as `sh -c LINE` with its output in `dir/logs/`. Each run that
-/// finishes, and first each found finished in `dir` but missing from `archive`, is
-/// [archived](archive::keep), dated by `today`; `on_done` sees each that was not archived
-/// before. A line that fails stops the handing out of new ones and is reported.
+/// The runs of `runs` that [`execute_all`] trains: every one neither finished in `dir` nor in
+/// `archive`, and every archived stage-1 run that one of those reads but `dir` lacks.
+pub fn to_train(dir: &Path, archive: &Path, runs: &[Planned]) -> Vec<Planned> {
+    let here = |p: &Planned| super::finished(dir, &p.folder);
+    let remaining: Vec<&Planned> = runs
+        .iter()
+        .filter(|p| !here(p) && !archive::has(archive, p))
+        .collect();
+    let read_by_remaining = |s: &Planned| {
+        remaining
+            .iter()
+            .any(|p| p.arm.reads() == Some(s.arm) && (p.body, p.seed) == (s.body, s.seed))
+    };
+    runs.iter()
+        .filter(|p| !here(p) && (!archive::has(archive, p) || read_by_remaining(p)))
+        .cloned()
+        .collect()
+}
+
+/// Runs [`to_train`]'s runs, `workers` at a time, stage 1's before stage 2's, each as `sh -c
+/// LINE` with its output in `dir/logs/`. Each run that finishes, and first each found finished
+/// in `dir` but missing from `archive`, is [archived](archive::keep), dated by `today`;
+/// `on_done` sees each that was not archived before. A line that fails stops the handing out of new ones and is reported.
 pub fn execute_all(
     exe: &str,
     dir: &Path,
@@ -423,20 +449,7 @@ pub fn execute_all(
         archive::keep(dir, archive, p, &today())?;
         on_done(p);
     }
-    let remaining: Vec<&Planned> = runs
-        .iter()
-        .filter(|p| !here(p) && !archive::has(archive, p))
-        .collect();
-    let read_by_remaining = |s: &Planned| {
-        remaining
-            .iter()
-            .any(|p| p.arm.reads() == Some(s.arm) && (p.body, p.seed) == (s.body, s.seed))
-    };
-    let todo: Vec<Planned> = runs
-        .iter()
-        .filter(|p| !here(p) && (!archive::has(archive, p) || read_by_remaining(p)))
-        .cloned()
-        .collect();
+    let todo = to_train(dir, archive, runs);
     let archiving = std::sync::Mutex::new(());
     for stage in stages(&todo) {
         super::in_parallel(&stage, workers, |p| {

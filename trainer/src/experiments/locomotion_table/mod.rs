@@ -142,10 +142,10 @@ fn paper(body: Body) -> [f64; 7] {
     }
 }
 
-/// Training speed on this project's 2-core machine at one thread, environment steps per
-/// second (`phaserl bench --what ddpg-train`, results/bench-ddpg.md): what `--plan` estimates
-/// a sweep's time from. A second concurrent run costs each about a fifth (the last sweep ran
-/// 1.2 times the sum of its runs' times over two).
+/// Training speed at one thread, environment steps per second, as `phaserl bench --what
+/// ddpg-train` measured it on results/bench-ddpg.md's machine (a 2-core Intel Xeon VM): what
+/// `--plan` estimates a sweep's time from. Other machines differ: a 2-core AMD EPYC (Zen 3) VM
+/// trained Hopper TD3-NP at 183 and Walker2d Phase-TD3 at 76 (2026-12-18).
 pub(crate) fn steps_per_second(learner: Learner, variant: Variant) -> f64 {
     match (learner, variant) {
         (Learner::Ddpg, Variant::Functioned { .. }) => 192.0,
@@ -153,6 +153,16 @@ pub(crate) fn steps_per_second(learner: Learner, variant: Variant) -> f64 {
         (Learner::Td3, Variant::Functioned { .. }) => 137.0,
         (Learner::Td3, _) => 329.0,
     }
+}
+
+/// Hours of wall time for `core_seconds` of runs, `workers` at a time. Concurrent runs cost
+/// each about a fifth more: a sweep on results/bench-ddpg.md's machine ran 1.2 times the sum of
+/// its runs' times over two (on a 2-core AMD EPYC VM, 2026-12-18, two runs each ran within 7%
+/// of its speed alone).
+pub(crate) fn wall_hours(core_seconds: f64, workers: usize) -> f64 {
+    let workers = workers.max(1);
+    let slowdown = if workers > 1 { 1.2 } else { 1.0 };
+    core_seconds * slowdown / workers as f64 / 3600.0
 }
 
 impl Column {
@@ -363,8 +373,7 @@ impl Sweep {
     pub fn plan_header(&self, runs: &[Planned], workers: usize) -> String {
         let total: f64 = runs.iter().map(|p| self.seconds(p)).sum();
         let workers = workers.max(1);
-        let slowdown = if workers > 1 { 1.2 } else { 1.0 };
-        let hours = total * slowdown / workers as f64 / 3600.0;
+        let hours = wall_hours(total, workers);
         let first = self.threshold_column().label(self.learner);
         format!(
             "# reproduce table3 ({learner}): {n} runs in 2 stages, about {hours:.1} h with \
