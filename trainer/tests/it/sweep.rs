@@ -536,6 +536,41 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
         );
     }
 
+    // On one worker the order shows the schedule: each parent trained again is followed by its
+    // branch, not by the next parent (a session that ends mid-study keeps finished pairs).
+    for lost in [
+        "hopper-v5/branch-np-lr1/seed2",
+        "walker2d-v5/branch-np-lr1/seed1",
+    ] {
+        std::fs::remove_dir_all(kept.join(lost)).unwrap();
+    }
+    ft_study::execute_all(
+        &exe.display().to_string(),
+        &root.join("fourth"),
+        &kept,
+        &plan,
+        1,
+        || "2026-12-18".into(),
+        |_| {},
+    )
+    .unwrap();
+    let in_order: Vec<String> = std::fs::read_to_string(root.join("calls"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("train "))
+        .map(str::to_owned)
+        .collect();
+    let _ = std::fs::remove_file(root.join("calls"));
+    assert_eq!(
+        in_order,
+        [
+            "walker2d-v5/td3-np-1m/seed1",
+            "walker2d-v5/branch-np-lr1/seed1",
+            "hopper-v5/td3-np-1m/seed2",
+            "hopper-v5/branch-np-lr1/seed2",
+        ]
+    );
+
     // A stage-1 run trained again that does not reproduce its archived log stops the study.
     std::fs::write(kept.join("hopper-v5/td3-np-1m/seed2/log.csv"), "other\n").unwrap();
     std::fs::remove_dir_all(kept.join("hopper-v5/branch-np-lr1/seed2")).unwrap();

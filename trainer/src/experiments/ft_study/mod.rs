@@ -208,6 +208,13 @@ pub struct Planned {
     pub folder: PathBuf,
 }
 
+impl Planned {
+    /// Whether this run reads `other` (see [`Arm::reads`]).
+    pub fn reads(&self, other: &Planned) -> bool {
+        self.arm.reads() == Some(other.arm) && (self.body, self.seed) == (other.body, other.seed)
+    }
+}
+
 /// Every run, stage 1 first, each stage in the order the study needs its answers: the 1M
 /// parents, then Table 3's TD3-NP (L) and the soundness check; then the branches, the
 /// actor-only column, the 1M phase runs, and last Table 3's Phase-TD3 (L) and (FT, L) again
@@ -416,19 +423,16 @@ pub fn to_train(dir: &Path, archive: &Path, runs: &[Planned]) -> Vec<Planned> {
         .iter()
         .filter(|p| !here(p) && !archive::has(archive, p))
         .collect();
-    let read_by_remaining = |s: &Planned| {
-        remaining
-            .iter()
-            .any(|p| p.arm.reads() == Some(s.arm) && (p.body, p.seed) == (s.body, s.seed))
-    };
+    let read_by_remaining = |s: &Planned| remaining.iter().any(|p| p.reads(s));
     runs.iter()
         .filter(|p| !here(p) && (!archive::has(archive, p) || read_by_remaining(p)))
         .cloned()
         .collect()
 }
 
-/// Runs [`to_train`]'s runs, `workers` at a time, stage 1's before stage 2's, each as `sh -c
-/// LINE` with its output in `dir/logs/`. Each run that finishes, and first each found finished
+/// Runs [`to_train`]'s runs, `workers` at a time, each once the stage-1 run it reads has
+/// finished, each stage-1 run followed by the runs that read it, each as `sh -c LINE` with its
+/// output in `dir/logs/`. Each run that finishes, and first each found finished
 /// in `dir` but missing from `archive`, is [archived](archive::keep), dated by `today`;
 /// `on_done` sees each that was not archived before. A line that fails stops the handing out of new ones and is reported.
 pub fn execute_all(
@@ -451,8 +455,11 @@ pub fn execute_all(
     }
     let todo = to_train(dir, archive, runs);
     let archiving = std::sync::Mutex::new(());
-    for stage in stages(&todo) {
-        super::in_parallel(&stage, workers, |p| {
+    super::in_parallel_after(
+        &reading_order(&todo),
+        workers,
+        |p, other| p.reads(other),
+        |p| {
             let name = p.folder.display().to_string().replace('/', "_");
             let log_path = logs.join(format!("{name}.txt"));
             let log = std::fs::File::create(&log_path).map_err(Error::io(&log_path))?;
@@ -479,7 +486,20 @@ pub fn execute_all(
                 on_done(p);
             }
             Ok(())
-        })?;
+        },
+    )
+}
+
+/// `todo` with each stage-1 run right before the runs that read it: run in this order, waiting
+/// only for what it reads, a parent's branches start as soon as it is done, so that a session
+/// that ends mid-study leaves finished parents with finished branches rather than a stage of
+/// parents alone (which a new machine would train again).
+fn reading_order(todo: &[Planned]) -> Vec<&Planned> {
+    let reads_one = |p: &Planned| todo.iter().any(|s| p.reads(s));
+    let mut order = Vec::with_capacity(todo.len());
+    for p in todo.iter().filter(|p| !reads_one(p)) {
+        order.push(p);
+        order.extend(todo.iter().filter(|r| r.reads(p)));
     }
-    Ok(())
+    order
 }
