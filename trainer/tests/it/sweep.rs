@@ -437,15 +437,18 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     std::fs::write(&exe, FAKE_PHASERL).unwrap();
     let status = Command::new("chmod").arg("+x").arg(&exe).status().unwrap();
     assert!(status.success());
-    let calls = || -> Vec<String> {
+    // The runs trained since the last call, in the order they started.
+    let calls_in_order = || -> Vec<String> {
         let text = std::fs::read_to_string(root.join("calls")).unwrap_or_default();
-        let mut v: Vec<String> = text
-            .lines()
+        let _ = std::fs::remove_file(root.join("calls"));
+        text.lines()
             .filter_map(|l| l.strip_prefix("train "))
             .map(str::to_owned)
-            .collect();
+            .collect()
+    };
+    let calls = || {
+        let mut v = calls_in_order();
         v.sort();
-        let _ = std::fs::remove_file(root.join("calls"));
         v
     };
     let plan = ft_study::plan();
@@ -486,16 +489,9 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     ] {
         std::fs::remove_dir_all(kept.join(lost)).unwrap();
     }
-    let to_train: Vec<String> = ft_study::to_train(&root.join("second"), &kept, &plan)
-        .iter()
-        .map(|p| p.folder.display().to_string())
-        .collect();
+    let to_train = ft_study::to_train(&root.join("second"), &kept, &plan);
     assert_eq!(to_train.len(), 4, "{to_train:?}");
-    let header = ft_study::plan_header(
-        &plan,
-        2,
-        &ft_study::to_train(&root.join("second"), &kept, &plan),
-    );
+    let header = ft_study::plan_header(&plan, 2, &to_train);
     assert!(header.contains("\n# left to train: 4 runs, "), "{header}");
     let (r, done) = study("second");
     r.unwrap();
@@ -554,15 +550,8 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
         |_| {},
     )
     .unwrap();
-    let in_order: Vec<String> = std::fs::read_to_string(root.join("calls"))
-        .unwrap()
-        .lines()
-        .filter_map(|l| l.strip_prefix("train "))
-        .map(str::to_owned)
-        .collect();
-    let _ = std::fs::remove_file(root.join("calls"));
     assert_eq!(
-        in_order,
+        calls_in_order(),
         [
             "walker2d-v5/td3-np-1m/seed1",
             "walker2d-v5/branch-np-lr1/seed1",

@@ -432,9 +432,10 @@ pub fn to_train(dir: &Path, archive: &Path, runs: &[Planned]) -> Vec<Planned> {
 
 /// Runs [`to_train`]'s runs, `workers` at a time, each once the stage-1 run it reads has
 /// finished, each stage-1 run followed by the runs that read it, each as `sh -c LINE` with its
-/// output in `dir/logs/`. Each run that finishes, and first each found finished
-/// in `dir` but missing from `archive`, is [archived](archive::keep), dated by `today`;
-/// `on_done` sees each that was not archived before. A line that fails stops the handing out of new ones and is reported.
+/// output in `dir/logs/`. Each run that finishes, and first each found finished in `dir` but
+/// missing from `archive`, is [archived](archive::keep), dated by `today`; `on_done` sees each
+/// that was not archived before. A line that fails stops the handing out of new ones and is
+/// reported.
 pub fn execute_all(
     exe: &str,
     dir: &Path,
