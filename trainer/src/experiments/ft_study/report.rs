@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use super::{Arm, BRANCH_STEPS, LONG_STEPS, Planned, TD3_NP_L, TD3_PHASE_L};
 use crate::Result;
-use crate::envs::Body;
+use crate::envs::{Body, MAX_STEPS};
 use crate::experiments::grid_tables::{EvalRecord, read_eval};
 use crate::experiments::locomotion_table::{BODIES, LAST_EVALS};
 use crate::experiments::logs::{self, EvalPoint};
@@ -91,8 +91,8 @@ fn probability(e: Estimate) -> String {
 }
 
 /// Final and last-evaluation figures of `arms` per body and seed, then per arm the IQM over
-/// the seeds that finished and `P(first arm > each other arm)` by seed-paired differences
-/// too; `seeds` of each.
+/// the seeds that finished, and for each pair of arms (in `arms`' order) the seed-paired
+/// differences and `P(X > Y)`; `seeds` of each.
 fn comparison(out: &mut String, runs: &[Run<'_>], bodies: &[Body], arms: &[Arm], seeds: u64) {
     let _ = writeln!(
         out,
@@ -151,44 +151,82 @@ fn comparison(out: &mut String, runs: &[Run<'_>], bodies: &[Body], arms: &[Arm],
             );
         }
     }
-    let Some((&first, others)) = arms.split_first() else {
-        return;
-    };
     let _ = writeln!(
         out,
         "\n| Environment | X vs Y | paired seeds | X - Y per seed (final; last {LAST_EVALS}) | P(X > Y) final [95% CI] | P(X > Y) last {LAST_EVALS} [95% CI] |\n|---|---|---:|---|---|---|"
     );
     for &body in bodies {
-        for &other in others {
-            let (x, y) = (finals(body, first), finals(body, other));
-            let paired: Vec<String> = x
+        for (i, &first) in arms.iter().enumerate() {
+            for &other in &arms[i + 1..] {
+                let (x, y) = (finals(body, first), finals(body, other));
+                let paired: Vec<String> = x
+                    .iter()
+                    .filter_map(|a| {
+                        let b = y.iter().find(|b| b.0 == a.0)?;
+                        Some(format!("{}: {:+.1}; {:+.1}", a.0, a.1 - b.1, a.2 - b.2))
+                    })
+                    .collect();
+                if paired.is_empty() {
+                    continue;
+                }
+                let pick = |v: &[(u64, f64, f64)], last: bool| -> Vec<f64> {
+                    v.iter().map(|t| if last { t.2 } else { t.1 }).collect()
+                };
+                let poi = |last: bool| {
+                    let (a, b) = (pick(&x, last), pick(&y, last));
+                    stats::probability_of_improvement(&[&a], &[&b], RESAMPLES, BOOTSTRAP_SEED)
+                };
+                let _ = writeln!(
+                    out,
+                    "| {} | {} vs {} | {} | {} | {} | {} |",
+                    body.name(),
+                    first.label(),
+                    other.label(),
+                    paired.len(),
+                    paired.join(", "),
+                    probability(poi(false)),
+                    probability(poi(true))
+                );
+            }
+        }
+    }
+}
+
+/// Mean steps per episode under which an evaluation counts as short: some of its 10
+/// episodes ended in a fall well before the time limit.
+const SHORT_EVALUATION: f64 = 0.95 * MAX_STEPS as f64;
+
+/// Per body and seed, how many of each branch's own evaluations (those after
+/// [`LONG_STEPS`]) were short, of how many it has.
+fn short_evaluations(out: &mut String, runs: &[Run<'_>], seeds: u64) {
+    let _ = writeln!(
+        out,
+        "\nEvaluations during the branch whose 10 episodes average under {SHORT_EVALUATION:.0} \
+         steps (the limit is {MAX_STEPS}), so that the agent fell in some of them; of the \
+         branch's evaluations so far.\n\n| Environment | Seed | {} |\n|---|---|{}",
+        Arm::BRANCHES
+            .iter()
+            .map(|a| a.label())
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---:|".repeat(Arm::BRANCHES.len())
+    );
+    for body in BODIES {
+        for seed in 1..=seeds {
+            let row: Vec<String> = Arm::BRANCHES
                 .iter()
-                .filter_map(|a| {
-                    let b = y.iter().find(|b| b.0 == a.0)?;
-                    Some(format!("{}: {:+.1}; {:+.1}", a.0, a.1 - b.1, a.2 - b.2))
+                .map(|&a| {
+                    let own: Vec<&EvalPoint> = find(runs, body, a, seed)
+                        .map(|r| r.evals.iter().filter(|e| e.env_step > LONG_STEPS).collect())
+                        .unwrap_or_default();
+                    if own.is_empty() {
+                        return "-".into();
+                    }
+                    let short = own.iter().filter(|e| e.mean_steps < SHORT_EVALUATION);
+                    format!("{} of {}", short.count(), own.len())
                 })
                 .collect();
-            if paired.is_empty() {
-                continue;
-            }
-            let pick = |v: &[(u64, f64, f64)], last: bool| -> Vec<f64> {
-                v.iter().map(|t| if last { t.2 } else { t.1 }).collect()
-            };
-            let poi = |last: bool| {
-                let (a, b) = (pick(&x, last), pick(&y, last));
-                stats::probability_of_improvement(&[&a], &[&b], RESAMPLES, BOOTSTRAP_SEED)
-            };
-            let _ = writeln!(
-                out,
-                "| {} | {} vs {} | {} | {} | {} | {} |",
-                body.name(),
-                first.label(),
-                other.label(),
-                paired.len(),
-                paired.join(", "),
-                probability(poi(false)),
-                probability(poi(true))
-            );
+            let _ = writeln!(out, "| {} | {seed} | {} |", body.name(), row.join(" | "));
         }
     }
 }
@@ -219,6 +257,7 @@ pub fn markdown(dir: &Path, runs: &[Planned], results: &Path, header: &str) -> R
         "## 1. Fine-tuning an agent that hops: 200,000-step branches of the 1M TD3-NP agents\n"
     );
     comparison(&mut md, &read, &BODIES, &Arm::BRANCHES, super::SEEDS);
+    short_evaluations(&mut md, &read, super::SEEDS);
     let _ = writeln!(
         md,
         "\n## 2. The soundness check: phase with a constant phase, against TD3-NP (L)\n"
@@ -448,4 +487,63 @@ fn curves(runs: &[Run<'_>], results: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Writes a finished branch of Hopper seed 1: its final return and 20 evaluations after
+    /// the parent's last, `short` of them averaging `steps` per episode and the rest 1000.
+    fn branch(dir: &Path, arm: Arm, final_return: f64, short: usize, steps: f64) {
+        let p = super::super::plan()
+            .into_iter()
+            .find(|p| p.body == Body::Hopper && p.arm == arm && p.seed == 1)
+            .unwrap();
+        let folder = dir.join(&p.folder);
+        std::fs::create_dir_all(&folder).unwrap();
+        // The parent's evaluation at 1M is in a branch's file too; short, it must not count.
+        let mut csv = format!("env_step,mean_return,mean_steps\n{LONG_STEPS},0,10\n");
+        for i in 1..=20u64 {
+            let s = if (i as usize) <= short { steps } else { 1000.0 };
+            let _ = writeln!(
+                csv,
+                "{},{},{s}",
+                LONG_STEPS + 10_000 * i,
+                final_return + i as f64
+            );
+        }
+        std::fs::write(folder.join("eval.csv"), csv).unwrap();
+        let json = format!(
+            r#"{{"policy":"p","env":"hopper-v5","episodes":100,"mean_steps":1000.0,"steps_ci95":0.0,"mean_return":{final_return},"return_ci95":0.0}}"#
+        );
+        std::fs::write(folder.join("eval.json"), json).unwrap();
+    }
+
+    #[test]
+    fn section_1_pairs_every_two_branches_and_counts_their_short_evaluations() {
+        let dir = std::env::temp_dir().join(format!("phaserl-ft-report-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let [a, b, c] = Arm::BRANCHES;
+        branch(&dir, a, 300.0, 0, 1000.0);
+        branch(&dir, b, 200.0, 1, 950.0);
+        branch(&dir, c, 100.0, 3, 949.9);
+        let md = markdown(&dir, &super::super::plan(), &dir, "header").unwrap();
+        // The last 5 evaluations are final + 16..=20, so their differences are the finals'.
+        for (x, y, d) in [(a, b, "+100.0"), (a, c, "+200.0"), (b, c, "+100.0")] {
+            let row = format!(
+                "| hopper-v5 | {} vs {} | 1 | 1: {d}; {d} |",
+                x.label(),
+                y.label()
+            );
+            assert!(md.contains(&row), "{row}\n{md}");
+        }
+        // 950 steps is not short; 949.9 is.
+        assert!(
+            md.contains("| hopper-v5 | 1 | 0 of 20 | 0 of 20 | 3 of 20 |\n"),
+            "{md}"
+        );
+        assert!(md.contains("| hopper-v5 | 2 | - | - | - |\n"), "{md}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
