@@ -470,7 +470,16 @@ fn curves(runs: &[Run<'_>], results: &Path) -> Result<Vec<PathBuf>> {
             ),
         ];
         for (name, curves) in figures {
-            let curves: Vec<_> = curves.into_iter().filter(|c| !c.1.is_empty()).collect();
+            // Section 4 sets three `np` seeds beside one phase seed: the legend says so.
+            let curves: Vec<_> = curves
+                .into_iter()
+                .filter(|c| !c.1.is_empty())
+                .map(|(label, seeds)| {
+                    let n = seeds.len();
+                    let label = format!("{label}, {n} seed{}", if n == 1 { "" } else { "s" });
+                    (label, seeds)
+                })
+                .collect();
             if curves.is_empty() {
                 continue;
             }
