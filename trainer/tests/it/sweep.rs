@@ -517,6 +517,11 @@ fn ft_study_resumes_on_a_new_machine_from_its_archive_training_only_what_a_remai
     r.unwrap();
     assert_eq!((done, calls().len()), (0, 0));
     assert!(ft_study::to_train(&root.join("second"), &kept, &plan).is_empty());
+    let header = ft_study::plan_header(&plan, 2, &[]);
+    assert!(
+        header.contains("\n# left to train: 0 runs, 0.0 core-hours, about 0.0 h "),
+        "{header}"
+    );
 
     // A run finished in the run folders but missing from the archive (its `--plan` line run by
     // hand) is archived, not trained.

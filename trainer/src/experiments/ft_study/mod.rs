@@ -369,7 +369,8 @@ pub fn plan_header(runs: &[Planned], workers: usize, todo: &[Planned]) -> String
         locomotion_table::wall_hours(total, workers),
         total / 3600.0
     );
-    let left: f64 = todo.iter().map(|p| p.arm.seconds()).sum();
+    // From +0.0: an empty `sum` of floats is -0.0, which would print as "-0.0 core-hours".
+    let left = todo.iter().map(|p| p.arm.seconds()).fold(0.0, |a, s| a + s);
     let _ = writeln!(
         out,
         "# left to train: {} runs, {:.1} core-hours, about {:.1} h (a run finished here or in \
