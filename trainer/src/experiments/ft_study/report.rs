@@ -155,39 +155,42 @@ fn comparison(out: &mut String, runs: &[Run<'_>], bodies: &[Body], arms: &[Arm],
         out,
         "\n| Environment | X vs Y | paired seeds | X - Y per seed (final; last {LAST_EVALS}) | P(X > Y) final [95% CI] | P(X > Y) last {LAST_EVALS} [95% CI] |\n|---|---|---:|---|---|---|"
     );
+    let pairs: Vec<(Arm, Arm)> = arms
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &x)| arms[i + 1..].iter().map(move |&y| (x, y)))
+        .collect();
+    let pick = |v: &[(u64, f64, f64)], last: bool| -> Vec<f64> {
+        v.iter().map(|t| if last { t.2 } else { t.1 }).collect()
+    };
     for &body in bodies {
-        for (i, &first) in arms.iter().enumerate() {
-            for &other in &arms[i + 1..] {
-                let (x, y) = (finals(body, first), finals(body, other));
-                let paired: Vec<String> = x
-                    .iter()
-                    .filter_map(|a| {
-                        let b = y.iter().find(|b| b.0 == a.0)?;
-                        Some(format!("{}: {:+.1}; {:+.1}", a.0, a.1 - b.1, a.2 - b.2))
-                    })
-                    .collect();
-                if paired.is_empty() {
-                    continue;
-                }
-                let pick = |v: &[(u64, f64, f64)], last: bool| -> Vec<f64> {
-                    v.iter().map(|t| if last { t.2 } else { t.1 }).collect()
-                };
-                let poi = |last: bool| {
-                    let (a, b) = (pick(&x, last), pick(&y, last));
-                    stats::probability_of_improvement(&[&a], &[&b], RESAMPLES, BOOTSTRAP_SEED)
-                };
-                let _ = writeln!(
-                    out,
-                    "| {} | {} vs {} | {} | {} | {} | {} |",
-                    body.name(),
-                    first.label(),
-                    other.label(),
-                    paired.len(),
-                    paired.join(", "),
-                    probability(poi(false)),
-                    probability(poi(true))
-                );
+        for &(first, other) in &pairs {
+            let (x, y) = (finals(body, first), finals(body, other));
+            let paired: Vec<String> = x
+                .iter()
+                .filter_map(|a| {
+                    let b = y.iter().find(|b| b.0 == a.0)?;
+                    Some(format!("{}: {:+.1}; {:+.1}", a.0, a.1 - b.1, a.2 - b.2))
+                })
+                .collect();
+            if paired.is_empty() {
+                continue;
             }
+            let poi = |last: bool| {
+                let (a, b) = (pick(&x, last), pick(&y, last));
+                stats::probability_of_improvement(&[&a], &[&b], RESAMPLES, BOOTSTRAP_SEED)
+            };
+            let _ = writeln!(
+                out,
+                "| {} | {} vs {} | {} | {} | {} | {} |",
+                body.name(),
+                first.label(),
+                other.label(),
+                paired.len(),
+                paired.join(", "),
+                probability(poi(false)),
+                probability(poi(true))
+            );
         }
     }
 }
